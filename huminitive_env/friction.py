@@ -42,7 +42,7 @@ import numpy as np
 
 from huminitive_env.params import JointFriction
 
-__all__ = ["friction_torque", "dry_friction_bound", "JointFrictionApplier"]
+__all__ = ["friction_torque", "dry_friction_bound", "joint_reaction_force_n", "JointFrictionApplier"]
 
 _FRICTION_DOF = int(mujoco.mjtConstraint.mjCNSTR_FRICTION_DOF)
 
@@ -83,6 +83,26 @@ def dry_friction_bound(omega, params: JointFriction | Sequence[JointFriction]) -
     """Dry (non-viscous) part of ``|tau_f|``: ``tau_c + (tau_brk - tau_c) exp(-c_tr |omega|)`` [N m]."""
     tb, tc, _, ct, _ = _as_arrays(params)
     return tc + (tb - tc) * np.exp(-ct * np.abs(np.asarray(omega, dtype=float)))
+
+
+def joint_reaction_force_n(model: mujoco.MjModel, data: mujoco.MjData, joint_ids, *,
+                           compute: bool = True) -> np.ndarray:
+    """Magnitude of the force each joint transmits [N], shape ``(len(joint_ids),)``.
+
+    The force the parent body exerts on the joint's child body (and, through it, on the whole
+    subtree beyond): the translational part of MuJoCo's ``cfrc_int`` of the joint's body. It
+    includes gravity, payload, inertial (acceleration) and contact loads carried by the joint.
+    The full 3-D magnitude is used: a pin in a bush carries the radial load, and the axial load
+    on its shoulder sees the same lubricated contact (the paper's tribometer pin-and-bush).
+
+    ``cfrc_int`` is filled by ``mj_rnePostConstraint``; with ``compute=True`` (default) it is
+    called here, on the state of the last ``mj_forward``/``mj_step`` evaluation held in
+    ``data`` (before ``mj_step`` this is the previous step's load: a one-step lag).
+    """
+    if compute:
+        mujoco.mj_rnePostConstraint(model, data)
+    bodies = model.jnt_bodyid[np.asarray(joint_ids, dtype=np.intp)]
+    return np.linalg.norm(data.cfrc_int[bodies, 3:6], axis=1)
 
 
 class JointFrictionApplier:

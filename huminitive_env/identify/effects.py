@@ -23,6 +23,11 @@ parameters are arrays over the effect's joints and shared ones are floats; and `
                                (``(n, n_joints)``); default ``-passive_torque``.
 ``actuator_init/actuator_step``  per-step transform of the commanded torque (lag, delay, limit)
 ``id_actuator(u, b, p)``       the same transform on the whole command history.
+``friction_bound(m, d, ctx, p)``  state-dependent dry friction in the simulation: the extra
+                               ``dof_frictionloss`` [N m] on the model's joints (``(n_joints,)``),
+                               evaluated before every physics step from the current ``MjData``
+                               (e.g. load-dependent or contact friction); pair it with
+                               ``dry_friction`` for the residual.
 ``sense(q_true, ctx, p)``      measured position from the true one (per step).
 ``id_shift(b, p)``             ``dq`` with ``q_true = q_measured - dq`` (the residual
                                linearises the rigid-body torque around the measurement).
@@ -254,6 +259,10 @@ class Effect:
     def id_torque(self, b, p):
         if self.has_hook("passive_torque"):
             return -np.asarray(self.passive_torque(b.q, b.qd, b.ctx, p))
+        return None
+
+    def friction_bound(self, m, d, ctx, p) -> np.ndarray:  # pragma: no cover - default is "none"
+        """Extra dry-friction bound [N m] per model joint for the next physics step (simulation)."""
         return None
 
     def actuator_init(self, ctx, p, u0: np.ndarray):

@@ -11,7 +11,8 @@ joint friction exactly as :class:`huminitive_env.arm.ArmSim` does
    measurement, or a given torque;
 3. actuator effects on the command (lag, delay, saturation), then the actuator limit;
 4. explicit ``passive_torque`` of user effects into ``qfrc_applied``;
-5. ``substeps`` physics steps (friction bound refreshed before each).
+5. ``substeps`` physics steps (friction bound refreshed before each: the paper's law plus
+   the ``friction_bound`` hook of state-dependent effects).
 
 Row ``k`` of a record holds ``t_k``, the measurement at ``t_k`` and the command applied
 over ``[t_k, t_k+1)``.
@@ -158,8 +159,9 @@ class Plant:
         with warnings.catch_warnings():
             warnings.filterwarnings("ignore", message="joints .* keep MuJoCo's default dry-friction softness")
             self.friction = JointFrictionApplier(m, joints, [fr.friction_for(j) for j in joints])
-        self._has_dry = any(f.breakaway_torque_nm > 0 for f in self.friction.params)
         eff = model.effects
+        self.bound_effects = [e for e in eff if e.has_hook("friction_bound")]
+        self._has_dry = bool(self.bound_effects) or any(f.breakaway_torque_nm > 0 for f in self.friction.params)
         self.actuator_effects = [e for e in eff if e.has_hook("actuator_step")]
         self.sensor_effects = [e for e in eff if e.has_hook("sense")]
         self.passive_effects = [e for e in eff if e.has_hook("passive_torque")]
@@ -260,6 +262,8 @@ class Plant:
             for _ in range(self.substeps):
                 if self._has_dry:
                     fr.update(d)
+                    for e in self.bound_effects:
+                        m.dof_frictionloss[self.link_v] += e.friction_bound(m, d, self.ctx, e.values)
                 mujoco.mj_step(m, d)
             if not np.isfinite(d.qacc[0]) or abs(d.qvel[self.link_v]).max() > 1e3:
                 diverged = True
