@@ -379,11 +379,16 @@ def test_identified_model_loads_into_armsim(tmp_path):
 
 def test_report_is_self_contained(saved, tmp_path, capsys):
     out = tmp_path / "report.html"
-    assert main(["report", str(saved), "--out", str(out), "--no-loop", "--json"]) == 0
+    figs = tmp_path / "figs"
+    assert main(["report", str(saved), "--out", str(out), "--no-loop", "--json", "--figures", str(figs)]) == 0
     info = json.loads(capsys.readouterr().out)
     assert info["verdict"] == "none"
     html = out.read_text()
-    assert html.count("src='data:image/png;base64,") >= 5
+    n_img = html.count("src='data:image/png;base64,")
+    assert n_img >= 5
+    # --figures writes the same plots as PNG files, one per embedded image
+    assert sorted(p.name for p in figs.iterdir()) == sorted(Path(f).name for f in info["figures"])
+    assert len(info["figures"]) == n_img and (figs / "failure_map.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert "http://" not in html and "https://" not in html and "<script" not in html
     for section in ("Compare", "Failure map", "Residual whiteness", "Which effect is missing?"):
         assert section in html

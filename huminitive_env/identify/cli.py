@@ -224,8 +224,9 @@ def cmd_report(args) -> int:
     from huminitive_env.identify.report import report
 
     meas, model = _load(args)
-    out = report(meas, model, args.out, loop=not args.no_loop, max_rounds=args.rounds)
-    _emit(args, out, f"wrote {out['report']} ({out['bytes'] // 1024} kB): {out['message']}")
+    out = report(meas, model, args.out, loop=not args.no_loop, max_rounds=args.rounds, figures=args.figures)
+    extra = f"; figures: {', '.join(out['figures'])}" if out["figures"] else ""
+    _emit(args, out, f"wrote {out['report']} ({out['bytes'] // 1024} kB){extra}: {out['message']}")
     return 0
 
 
@@ -299,6 +300,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--out", required=True, metavar="REPORT.html")
     s.add_argument("--no-loop", action="store_true", help="skip the diagnose-add-refit loop")
     s.add_argument("--rounds", type=int, default=3)
+    s.add_argument("--figures", metavar="DIR", help="also write every plot as a PNG into DIR "
+                   "(failure_map.png, ladder.png, overlay_<mode>.png, ...)")
     s.set_defaults(func=cmd_report)
     return p
 

@@ -56,6 +56,11 @@ def regions(q, qd, qdd, u, t, joint: int, n_bins: int = 5, n_segments: int = 6) 
     return out
 
 
+def _at(label: str) -> str:
+    """The region label as a place in a sentence ("at |qd| < ...", "within 50 ms of ...")."""
+    return label if label.split(" ", 1)[0] in ("within", "in", "during", "at", "while") else f"at {label}"
+
+
 def failure_map(residual, q, qd, qdd, u, t, joints, *, quantity: str = "torque error", top: int = 6) -> dict:
     """Ranked error shares per joint. Returns ``{joint: {"rms", "regions": [...], "summary"}}``."""
     out = {}
@@ -71,7 +76,7 @@ def failure_map(residual, q, qd, qdd, u, t, joints, *, quantity: str = "torque e
             frac = float(m.mean())
             entries.append({"region": label, "error_share": share, "sample_share": frac,
                             "concentration": share / frac if frac > 0 else 0.0,
-                            "text": f"{100 * share:.0f} % of joint {name}'s {quantity} falls at {label}, "
+                            "text": f"{100 * share:.0f} % of joint {name}'s {quantity} falls {_at(label)}, "
                                     f"{100 * frac:.0f} % of the samples"})
         entries.sort(key=lambda e: e["error_share"] - e["sample_share"], reverse=True)
         out[name] = {"rms": float(np.sqrt(np.mean(r2))), "share_of_total": tot / total_all,

@@ -17,7 +17,7 @@ from typing import Sequence
 
 import numpy as np
 
-from huminitive_env.atomic import write_text_atomic
+from huminitive_env.atomic import atomic_path, write_text_atomic
 from huminitive_env.identify.compare import Comparison, compare
 from huminitive_env.identify.diagnose import Diagnosis, diagnose
 from huminitive_env.identify.fit import LoopResult, identify_loop
@@ -36,12 +36,26 @@ def _plt():
     return plt
 
 
-def _png(fig) -> str:
+def _png_bytes(fig) -> bytes:
     plt = _plt()
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=80, bbox_inches="tight")
     plt.close(fig)
-    return "<img alt='plot' src='data:image/png;base64," + base64.b64encode(buf.getvalue()).decode() + "'/>"
+    return buf.getvalue()
+
+
+class _Images:
+    """Embeds figures as base64 PNG; keeps the bytes by name when ``keep`` (``report --figures``)."""
+
+    def __init__(self, keep: bool = False):
+        self.keep = keep
+        self.files: dict[str, bytes] = {}
+
+    def __call__(self, fig, name: str) -> str:
+        data = _png_bytes(fig)
+        if self.keep:
+            self.files[f"{name}.png"] = data
+        return (f"<img alt='{_esc(name)}' src='data:image/png;base64," + base64.b64encode(data).decode() + "'/>")
 
 
 def _esc(x) -> str:
@@ -77,7 +91,7 @@ def _overlay(mode, joints, title):
     ax[0, 0].legend(fontsize=8, loc="upper right")
     ax[0, 0].set_title(title)
     ax[-1, 0].set_xlabel("t [s]")
-    return _png(fig)
+    return fig
 
 
 def _residual_state(b, r, joints):
@@ -95,16 +109,16 @@ def _residual_state(b, r, joints):
     ax[0, 0].set_title("torque residual vs time")
     ax[0, 1].set_title("vs velocity qd [rad/s]")
     ax[0, 2].set_title("vs position q [rad]")
-    return _png(fig)
+    return fig
 
 
 def _failure_plot(fmap, joints):
     plt = _plt()
     nj = len(joints)
-    fig, ax = plt.subplots(1, nj, figsize=(3.2 * nj, 3.6), squeeze=False)
+    fig, ax = plt.subplots(1, nj, figsize=(4.0 * nj, 3.6), squeeze=False)
     for j, name in enumerate(joints):
         regs = fmap[name]["regions"][:5]
-        labels = [r["region"][:28] for r in regs]
+        labels = [r["region"][:40] for r in regs]
         y = np.arange(len(regs))
         a = ax[0, j]
         a.barh(y - 0.2, [100 * r["error_share"] for r in regs], 0.4, label="error share")
@@ -115,7 +129,7 @@ def _failure_plot(fmap, joints):
         a.set_title(name)
     ax[0, 0].legend(fontsize=7)
     fig.tight_layout()
-    return _png(fig)
+    return fig
 
 
 def _whiteness_plot(wh, joints):
@@ -128,7 +142,7 @@ def _whiteness_plot(wh, joints):
     ax.set(xlabel=f"lag [x {wh['step']} samples]", ylabel="autocorrelation", title="residual whiteness (95 % band)")
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
-    return _png(fig)
+    return fig
 
 
 def _ladder_plot(steps, joints):
@@ -144,7 +158,7 @@ def _ladder_plot(steps, joints):
         a.set_title(t)
         a.grid(alpha=0.3)
         a.legend(fontsize=8)
-    return _png(fig)
+    return fig
 
 
 CSS = """body{font-family:sans-serif;max-width:1100px;margin:2em auto;color:#222}
@@ -154,7 +168,9 @@ padding:0.5em}img{max-width:100%}"""
 
 
 def build_html(meas: Measurement, model: Model, comp: Comparison, diag: Diagnosis, loop: LoopResult | None,
-               title: str = "huminitive-id report") -> str:
+               title: str = "huminitive-id report", images: _Images | None = None) -> str:
+    """The report as one HTML string; ``images`` collects the plots' PNG bytes by name if asked."""
+    img = images if images is not None else _Images()
     joints = list(comp.joints)
     parts = [f"<!doctype html><html><head><meta charset='utf-8'><title>{_esc(title)}</title><style>{CSS}</style>"
              "</head><body>", f"<h1>{_esc(title)}</h1>"]
@@ -171,19 +187,19 @@ def build_html(meas: Measurement, model: Model, comp: Comparison, diag: Diagnosi
     for k, why in comp.skipped.items():
         parts.append(f"<p>{_esc(k)} skipped: {_esc(why)}</p>")
     for mode, res in comp.modes.items():
-        parts.append(_overlay(res, joints, f"{mode}: {res.quantity} ({res.note})"))
+        parts.append(img(_overlay(res, joints, f"{mode}: {res.quantity} ({res.note})"), f"overlay_{mode}"))
     b = diag.bundle
     base_r = b.base_residual()
     parts.append("<h2>Residual against the state</h2>")
-    parts.append(_residual_state(b, base_r, joints))
+    parts.append(img(_residual_state(b, base_r, joints), "residual_state"))
     parts.append("<h2>Failure map</h2><ul>")
     for j in joints:
         for r in diag.failure[j]["regions"][:3]:
             parts.append(f"<li>{_esc(r['text'])}</li>")
     parts.append("</ul>")
-    parts.append(_failure_plot(diag.failure, joints))
+    parts.append(img(_failure_plot(diag.failure, joints), "failure_map"))
     parts.append("<h2>Residual whiteness</h2>")
-    parts.append(_whiteness_plot(diag.whiteness, joints))
+    parts.append(img(_whiteness_plot(diag.whiteness, joints), "whiteness"))
     parts.append("<h2>Which effect is missing?</h2>")
     parts.append(f"<p class='verdict'>{_esc(diag.message)}</p>")
     rows = []
@@ -202,7 +218,7 @@ def build_html(meas: Measurement, model: Model, comp: Comparison, diag: Diagnosi
             rows.append([s.label, s.model.describe(), f"{s.mean_heldout_fit_percent:.2f}"] +
                         [_fmt(s.heldout_fit_percent[j], 4) for j in joints])
         parts.append(_table(["step", "model", "mean held-out fit %"] + [f"fit % {j}" for j in joints], rows))
-        parts.append(_ladder_plot(loop.ladder, joints))
+        parts.append(img(_ladder_plot(loop.ladder, joints), "ladder"))
         parts.append("<h2>Identified parameters (95 % intervals)</h2>")
         rows = []
         for f in loop.fits[-1:]:
@@ -218,12 +234,24 @@ def build_html(meas: Measurement, model: Model, comp: Comparison, diag: Diagnosi
     return "\n".join(parts)
 
 
-def report(meas: Measurement, model: Model, out: str | Path, *, loop: bool = True, max_rounds: int = 3) -> dict:
-    """Run compare, diagnose and (``loop``) the identification loop; write one HTML file."""
+def report(meas: Measurement, model: Model, out: str | Path, *, loop: bool = True, max_rounds: int = 3,
+           figures: str | Path | None = None) -> dict:
+    """Run compare, diagnose and (``loop``) the identification loop; write one HTML file.
+
+    ``figures``: also write each plot as a PNG into this folder (``failure_map.png``,
+    ``ladder.png``, ``overlay_<mode>.png``, ``residual_state.png``, ``whiteness.png``).
+    """
     comp = compare(meas, model)
     diag = diagnose(meas, model)
     lp = identify_loop(meas, model, max_rounds=max_rounds, first=diag) if loop else None
-    text = build_html(meas, model, comp, diag, lp)
+    images = _Images(keep=figures is not None)
+    text = build_html(meas, model, comp, diag, lp, images=images)
+    written = []
+    if figures is not None:
+        for name, data in images.files.items():
+            with atomic_path(Path(figures) / name) as tmp:
+                tmp.write_bytes(data)
+            written.append(str(Path(figures) / name))
     write_text_atomic(out, text)
-    return {"report": str(out), "verdict": diag.verdict, "message": diag.message,
+    return {"report": str(out), "figures": written, "verdict": diag.verdict, "message": diag.message,
             "ladder": [s.as_dict() for s in lp.ladder] if lp else None, "bytes": len(text)}
