@@ -2,8 +2,10 @@
 
 Prints steps per second for (a) bare ``mujoco.mj_step`` on the arm scene, (b) ``ArmSim.step``
 with the friction bound refreshed before every physics step, in Python and in the compiled
-kernel, (c) the same plus the PID at the physics rate (Python PID), and the ratios to (a), all
-measured in this one run (best of ``--repeats``).
+kernel, (c) the same plus the PID at the physics rate (Python PID), (d) the load-dependent pin
+friction (:class:`~huminitive_env.params.PinJointFriction` on every joint: one extra
+``mj_rnePostConstraint`` per step) in Python and in the kernel, and the ratios to (a) and of
+(d) to (b), all measured in this one run (best of ``--repeats``).
 
     python bench/bench_arm.py [--steps 20000] [--repeats 5]
 """
@@ -16,7 +18,8 @@ import time
 import mujoco
 import numpy as np
 
-from huminitive_env.arm import ArmSim
+from huminitive_env.arm import ARM_JOINT_NAMES, ArmSim
+from huminitive_env.params import ArmParams, PinJointFriction
 from huminitive_env.pid import PID
 
 
@@ -64,7 +67,20 @@ def main() -> None:
         for _ in range(n):
             sim.step(pid(q_ref, d.qpos[sim.qpos_adr]))
 
+    load = ArmParams.uniform(ARM_JOINT_NAMES, PinJointFriction())
+    sim_l, sim_lc = ArmSim(params=load, compiled=False), ArmSim(params=load, compiled=True)
+
+    def with_load_friction(n):
+        sim_l.reset()
+        sim_l.step(tau, n_substeps=n)
+
+    def with_load_friction_compiled(n):
+        sim_lc.reset()
+        sim_lc.step(tau, n_substeps=n)
+
     r_raw = _rate(raw, args.steps, args.repeats)
+    r_ld = _rate(with_load_friction, args.steps, args.repeats)
+    r_ldc = _rate(with_load_friction_compiled, args.steps, args.repeats)
     r_fr = _rate(with_friction, args.steps, args.repeats)
     r_pid = _rate(with_friction_and_pid, args.steps, args.repeats)
     r_frc = _rate(with_friction_compiled, args.steps, args.repeats)
@@ -75,6 +91,10 @@ def main() -> None:
     print(f"ArmSim.step (friction, Py) : {r_fr:12,.0f} steps/s  ({1e6 / r_fr:6.2f} us/step)  raw/this = {r_raw / r_fr:.2f}")
     print(f"ArmSim.step (friction, C)  : {r_frc:12,.0f} steps/s  ({1e6 / r_frc:6.2f} us/step)  raw/this = {r_raw / r_frc:.2f}")
     print(f"friction + PID (Python)    : {r_pid:12,.0f} steps/s  ({1e6 / r_pid:6.2f} us/step)  raw/this = {r_raw / r_pid:.2f}")
+    print(f"load friction (Py)         : {r_ld:12,.0f} steps/s  ({1e6 / r_ld:6.2f} us/step)  raw/this = {r_raw / r_ld:.2f}"
+          f"  constant(Py)/this = {r_fr / r_ld:.2f}")
+    print(f"load friction (C)          : {r_ldc:12,.0f} steps/s  ({1e6 / r_ldc:6.2f} us/step)  raw/this = "
+          f"{r_raw / r_ldc:.2f}  constant(C)/this = {r_frc / r_ldc:.2f}")
 
 
 if __name__ == "__main__":

@@ -171,8 +171,8 @@ def _pad_shear_spec(pad_shear: bool):
     """
     orig = _pps.build_pickplace_spec
 
-    def patched(objects, fingers):
-        spec = orig(objects, fingers)
+    def patched(objects, fingers, **kwargs):
+        spec = orig(objects, fingers, **kwargs)
         for i, f in enumerate(fingers, start=1):
             name = _shear_joint_name(i)
             pad = spec.body(f"{GRIPPER_PREFIX}pad_{i}")

@@ -1,7 +1,10 @@
 """Randomised study of ``diagnose``: top-1 rate, false positives, parameter error.
 
 For every seed, every library effect is hidden once (values drawn at random from its truth
-range, seeded) and the data also once with no hidden effect, at each noise level. Recorded:
+range, seeded) and the data also once with no hidden effect, at each noise level. Arm effects
+are hidden in the built-in arm; the grasp effects (contact_friction, pad_viscoelastic) in the
+grasp rig (``builtin:huminitive_grasp_rig``), whose no-effect data is the row "none (grasp
+rig)". Recorded:
 
 * top-1 -- the hidden effect is the first candidate and accepted;
 * false positive -- on data with no hidden effect, some candidate is accepted;
@@ -37,22 +40,36 @@ def main(argv=None) -> int:
 
     from huminitive_env.identify import Coulomb, Model, diagnose, fit, make_data
     from huminitive_env.identify.diagnose import DEFAULT_CANDIDATES
+    from huminitive_env.identify.grasp_data import GRASP_NOISE
+    from huminitive_env.identify.grasp_rig import grasp_rig_model
     from huminitive_env.identify.makedata import Noise
 
+    grasp_effects = {"contact_friction", "pad_viscoelastic"}
+
+    def scaled(base, lvl):
+        return Noise(counts_per_rev=int(base.counts_per_rev / lvl), position_noise_rad=base.position_noise_rad * lvl,
+                     torque_noise_nm=base.torque_noise_nm * lvl)
+
     effects = args.effects.split(",") if args.effects else list(DEFAULT_CANDIDATES)
+    nones = (["none"] if set(effects) - grasp_effects else []) + (["none_grasp"] if set(effects) & grasp_effects
+                                                                    else [])
     levels = [float(x) for x in args.noise.split(",")]
     base = Noise()
     rows = []
     t0 = time.perf_counter()
     for lvl in levels:
-        noise = Noise(counts_per_rev=int(base.counts_per_rev / lvl), position_noise_rad=base.position_noise_rad * lvl,
-                      torque_noise_nm=base.torque_noise_nm * lvl)
         for k in range(args.seeds):
             seed = args.first_seed + k
-            for name in effects + ["none"]:
-                nominal = Model(effects=[Coulomb(torque_nm=0.1)]) if name == "stribeck" else Model()
+            for name in effects + nones:
+                grasp = name in grasp_effects or name == "none_grasp"
+                hidden = "none" if name.startswith("none") else name
+                if grasp:
+                    nominal, noise = grasp_rig_model("none"), scaled(GRASP_NOISE, lvl)
+                else:
+                    nominal = Model(effects=[Coulomb(torque_nm=0.1)]) if name == "stribeck" else Model()
+                    noise = scaled(base, lvl)
                 try:
-                    meas, ans, truth = make_data(name, seed=seed, duration_s=args.duration, nominal=nominal,
+                    meas, ans, truth = make_data(hidden, seed=seed, duration_s=args.duration, nominal=nominal,
                                                  noise=noise)
                 except ValueError as exc:
                     rows.append({"effect": name, "noise": lvl, "seed": seed, "error": str(exc)})
@@ -62,7 +79,7 @@ def main(argv=None) -> int:
                 row = {"effect": name, "noise": lvl, "seed": seed, "verdict": d.verdict,
                        "top": top.effect if top else None, "top_accepted": bool(top and top.accepted),
                        "seconds": d.seconds}
-                if name == "none":
+                if hidden == "none":
                     row["false_positive"] = any(c.accepted for c in d.candidates)
                 else:
                     row["top1"] = bool(top and top.effect == name and top.accepted)
@@ -83,12 +100,12 @@ def main(argv=None) -> int:
                 rows.append(row)
                 print(json.dumps(row), flush=True)
     summary = {}
-    for name in effects + ["none"]:
+    for name in effects + nones:
         for lvl in levels:
             sel = [r for r in rows if r["effect"] == name and r["noise"] == lvl and "error" not in r]
             if not sel:
                 continue
-            if name == "none":
+            if name.startswith("none"):
                 summary[(name, lvl)] = {"false_positive_rate": float(np.mean([r["false_positive"] for r in sel])),
                                         "n": len(sel)}
             else:
@@ -112,11 +129,14 @@ def main(argv=None) -> int:
                 pe = "-" if s["median_param_error"] is None else f"{100 * s['median_param_error']:.1f} %"
                 cells.append(f"{100 * s['top1_rate']:.0f} % / {pe}")
         print(f"| {name} | " + " | ".join(cells) + " |")
-    cells = []
-    for lvl in levels:
-        s = summary.get(("none", lvl))
-        cells.append("-" if s is None else f"false positives {100 * s['false_positive_rate']:.0f} %")
-    print("| none | " + " | ".join(cells) + " |")
+    for name, label in (("none", "none (false positives)"), ("none_grasp", "none, grasp rig (false positives)")):
+        if name not in nones:
+            continue
+        cells = []
+        for lvl in levels:
+            s = summary.get((name, lvl))
+            cells.append("-" if s is None else f"{100 * s['false_positive_rate']:.0f} %")
+        print(f"| {label} | " + " | ".join(cells) + " |")
     if args.json:
         from huminitive_env.atomic import write_text_atomic
 

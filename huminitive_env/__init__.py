@@ -17,3 +17,10 @@ if "Huminitive-PickPlace-v0" not in registry:
         entry_point="huminitive_env.envs.pick_place:PickPlaceEnv",
         max_episode_steps=600,
     )
+
+if "Huminitive-PickRotatePlace-v0" not in registry:
+    register(
+        id="Huminitive-PickRotatePlace-v0",
+        entry_point="huminitive_env.envs.pick_rotate_place:PickRotatePlaceEnv",
+        max_episode_steps=600,
+    )

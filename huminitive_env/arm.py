@@ -1,4 +1,11 @@
-"""The Huminitive arm in MuJoCo with the paper's joint friction applied at every physics step."""
+"""The Huminitive arm in MuJoCo with the paper's joint friction applied at every physics step.
+
+Each joint carries either the constant-parameter law (:class:`~huminitive_env.params.JointFriction`)
+or the load-dependent pin law (:class:`~huminitive_env.params.PinJointFriction`), chosen per joint
+in :class:`~huminitive_env.params.ArmParams`; an optional
+:class:`~huminitive_env.params.FrictionWear` drifts the Coulomb parts over the accumulated
+operating time (:attr:`ArmSim.operating_time_s`).
+"""
 
 from __future__ import annotations
 
@@ -11,7 +18,7 @@ import numpy as np
 
 from huminitive_env.assets_path import arm_scene_xml
 from huminitive_env.friction import JointFrictionApplier
-from huminitive_env.params import ArmParams, JointFriction
+from huminitive_env.params import ArmParams, FrictionWear, JointFriction, PinJointFriction
 
 __all__ = ["ARM_JOINT_NAMES", "ArmSim", "INTEGRATORS"]
 
@@ -40,6 +47,10 @@ class ArmSim:
         compiled: run :meth:`step` in the compiled kernel (:mod:`huminitive_env.fast_step`):
             True requires it, False uses the Python path, None (default) uses it when built.
             Both give bit-identical trajectories.
+        wear: drift of the Coulomb friction over operating time (None: none). The factor is
+            evaluated at the start of every :meth:`step` call from :attr:`operating_time_s`, which
+            counts simulated time stepped and is not cleared by :meth:`reset`.
+        operating_time_s: operating time the joints have already run [s] (default 0).
     """
 
     def __init__(
@@ -51,7 +62,17 @@ class ArmSim:
         integrator: str | None = None,
         model: mujoco.MjModel | None = None,
         compiled: bool | None = None,
+        wear: FrictionWear | None = None,
+        operating_time_s: float = 0.0,
     ):
+        if wear is not None and not isinstance(wear, FrictionWear):
+            raise ValueError(f"wear must be a FrictionWear or None, got {type(wear).__name__}")
+        if isinstance(operating_time_s, bool) or not isinstance(operating_time_s, (int, float)) \
+                or not (np.isfinite(operating_time_s) and operating_time_s >= 0):
+            raise ValueError(f"operating_time_s must be a number >= 0 [s], got {operating_time_s!r}")
+        self.wear = wear
+        self.operating_time_s = float(operating_time_s)
+        """Accumulated simulated operating time of the joints [s] (drives :attr:`wear`)."""
         if model is None:
             path = Path(xml_path) if xml_path is not None else arm_scene_xml()
             if not path.is_file():
@@ -102,6 +123,7 @@ class ArmSim:
         if compiled and not kernel_available():
             raise RuntimeError(f"compiled kernel unavailable: {kernel_unavailable_reason()}")
         self._kernel = SubstepKernel(self) if compiled else None
+        self.update_wear()
         self.reset()
 
     # -- state ---------------------------------------------------------------------------
@@ -163,15 +185,37 @@ class ArmSim:
         tau = self._checked(torque_nm, "torque_nm")
         m, d, fr = self.model, self.data, self.friction
         d.ctrl[self.actuators] = tau
+        if self.wear is not None:
+            self.update_wear()
         if self._kernel is not None:
             self._kernel.run(n_substeps)
-            return
-        for _ in range(n_substeps):
-            fr.update(d)
-            mujoco.mj_step(m, d)
+        else:
+            for _ in range(n_substeps):
+                fr.update(d)
+                mujoco.mj_step(m, d)
+        self.operating_time_s += n_substeps * self.dt
 
-    def set_friction(self, joint: str, params: JointFriction) -> None:
-        """Replace one joint's friction parameters (takes effect at the next step)."""
+    def update_wear(self) -> float:
+        """Set the friction's wear factor from :attr:`operating_time_s`; returns it (1 without wear)."""
+        if self.wear is None:
+            return 1.0
+        f = self.wear.factor(self.operating_time_s)
+        self.friction.set_wear_factor(f)
+        return f
+
+    @property
+    def wear_factor(self) -> float:
+        """Multiplier of the Coulomb friction now in effect [-]."""
+        return self.friction.wear_factor
+
+    def reaction_forces(self, compute: bool = True) -> np.ndarray:
+        """|force| each arm joint transmits [N] (:func:`~huminitive_env.friction.joint_reaction_force_n`)."""
+        from huminitive_env.friction import joint_reaction_force_n
+
+        return joint_reaction_force_n(self.model, self.data, self.friction.joint_ids, compute=compute)
+
+    def set_friction(self, joint: str, params: JointFriction | PinJointFriction) -> None:
+        """Replace one joint's friction parameters (takes effect at the next step; wear kept)."""
         if joint not in self.joint_names:
             raise ValueError(f"unknown joint {joint!r}; joints are {self.joint_names}")
         friction = dict(self.params.friction)
@@ -179,5 +223,6 @@ class ArmSim:
         friction[joint] = params
         self.params = ArmParams(friction=friction, pid=self.params.pid)
         self.friction = JointFrictionApplier(self.model, self.joint_names, [friction[j] for j in self.joint_names])
+        self.update_wear()
         for kernel in list(self.kernels):  # every compiled kernel stepping this arm re-reads it
             kernel.bind()

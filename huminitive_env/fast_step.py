@@ -1,7 +1,7 @@
 """ctypes binding of the compiled substep kernel (``huminitive_env/_csrc/substep.c``).
 
 The kernel runs the per-physics-step work of :meth:`PickPlaceSim.substep` (PID, joint
-friction bound, gripper contact laws, mj_step, damage monitor) in C, on the very arrays the
+friction bound -- constant or load-dependent --, gripper contact laws, mj_step, damage monitor) in C, on the very arrays the
 Python objects own: the PID's state vectors, the model and data of the simulation. It is a
 speed path, not a second model: ``tests/test_fast_step.py`` holds it to the Python path.
 
@@ -32,6 +32,7 @@ class _HmKernel(ctypes.Structure):
         ("int_hi", _dp), ("int_lo", _dp),
         ("x", _dp), ("d", _dp), ("s_prev", _dp),
         ("tc", _dp), ("dtau", _dp), ("neg_ct", _dp),
+        ("use_load", ctypes.c_int), ("body", ctypes.c_int * _MAXJ), ("mur", _dp), ("reaction", _dp),
         ("use_gripper", ctypes.c_int),
         ("touch_adr", ctypes.c_int * _NPAD), ("pair", ctypes.c_int * _NPAD),
         ("pad_body", ctypes.c_int * _NPAD), ("pad_site", ctypes.c_int * _NPAD),
@@ -126,7 +127,16 @@ class SubstepKernel:
         k.nj = nj
         for i in range(nj):
             k.qadr[i], k.dof[i], k.act[i] = int(arm.qpos_adr[i]), int(arm.dofs[i]), int(arm.actuators[i])
-        k.tc, k.dtau, k.neg_ct = (self._arr(a, self._keep) for a in (fr._tc, fr._dtau, fr._neg_ct))
+        # The applier's own arrays (no copies): wear updates of tc/mur in place reach the kernel, and
+        # the kernel's reaction forces land where the Python path puts them.
+        for a in (fr._tc, fr._dtau, fr._neg_ct, fr._mur, fr.reaction_force_n):
+            _ptr(a)  # checks contiguous float64
+        self._keep += [fr._tc, fr._dtau, fr._neg_ct, fr._mur, fr.reaction_force_n]
+        k.tc, k.dtau, k.neg_ct = _ptr(fr._tc), _ptr(fr._dtau), _ptr(fr._neg_ct)
+        k.use_load = int(fr.load_dependent)
+        for i in range(nj):
+            k.body[i] = int(fr.bodies[i])
+        k.mur, k.reaction = _ptr(fr._mur), _ptr(fr.reaction_force_n)
         self._target = np.zeros(nj)
         k.target = _ptr(self._target)
         k.use_pid = 0

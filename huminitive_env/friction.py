@@ -28,6 +28,21 @@ MuJoCo's default softness creeps at ~50 rad/s, so :class:`JointFrictionApplier` 
 joints that keep it. The routes (explicit exact law, smooth explicit law, LuGre, this one) are
 measured in ``bench/bench_friction_routes.py`` and compared in ``docs/friction_routes.md``.
 
+**Load-dependent Coulomb part** (:class:`~huminitive_env.params.PinJointFriction`, the paper's
+tribometer, sections 3 and 4.2). A pin joint's bound is ``tau_s exp(-c_tr |omega|) + mu r |F|``
+with ``|F|`` the force the joint transmits (:func:`joint_reaction_force_n`). ``|F|`` comes from
+``mj_rnePostConstraint`` on the data as the previous ``mj_step`` left it, i.e. the load at the
+start of the previous physics step: a **one-step lag** (2 ms on the arm), the same kind of
+explicitness as the Stribeck factor's velocity. Loads change on the time scale of the arm's
+motion (>= 20 ms), so the lag is a bound error of ``d|F|/dt * dt``; a joint at rest sees its exact
+static load. One ``mj_rnePostConstraint`` per step is the whole extra cost (measured in
+``bench/bench_arm.py``).
+
+**Wear** (:class:`~huminitive_env.params.FrictionWear`): :meth:`JointFrictionApplier.set_wear_factor`
+multiplies every joint's Coulomb part (``tau_c``, or ``mu r``) by the law's factor; the Stribeck
+and viscous parts are unchanged. Callers set it from the accumulated operating time
+(:meth:`huminitive_env.arm.ArmSim.update_wear`), once per control step.
+
 Limitation: the bound is written into the *model* (``dof_frictionloss``), so several ``MjData``
 stepping one ``MjModel`` at once would share it; use one model per data.
 """
@@ -40,9 +55,10 @@ from typing import Sequence
 import mujoco
 import numpy as np
 
-from huminitive_env.params import JointFriction
+from huminitive_env.params import JointFriction, PinJointFriction
 
-__all__ = ["friction_torque", "dry_friction_bound", "joint_reaction_force_n", "JointFrictionApplier"]
+__all__ = ["friction_torque", "dry_friction_bound", "joint_reaction_force_n", "pin_radius_from_geometry",
+           "JointFrictionApplier"]
 
 _FRICTION_DOF = int(mujoco.mjtConstraint.mjCNSTR_FRICTION_DOF)
 
@@ -102,25 +118,69 @@ def joint_reaction_force_n(model: mujoco.MjModel, data: mujoco.MjData, joint_ids
     if compute:
         mujoco.mj_rnePostConstraint(model, data)
     bodies = model.jnt_bodyid[np.asarray(joint_ids, dtype=np.intp)]
-    return np.linalg.norm(data.cfrc_int[bodies, 3:6], axis=1)
+    return _force_norm(data.cfrc_int[bodies])
+
+
+def _force_norm(cfrc: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+    """``sqrt(fx fx + fy fy + fz fz)`` of spatial forces ``(n, 6)``, summed in this order (the C
+    kernel's order, so both give the same bits; ``np.linalg.norm`` may sum differently)."""
+    f = cfrc
+    s = f[:, 3] * f[:, 3] + f[:, 4] * f[:, 4]
+    s += f[:, 5] * f[:, 5]
+    return np.sqrt(s, out=out)
+
+
+_LINK_GEOMS = (int(mujoco.mjtGeom.mjGEOM_CYLINDER), int(mujoco.mjtGeom.mjGEOM_CAPSULE))
+
+
+def _link_radius_m(model: mujoco.MjModel, body: int) -> float | None:
+    radii = [float(model.geom_size[g, 0]) for g in range(model.ngeom)
+             if int(model.geom_bodyid[g]) == body and int(model.geom_type[g]) in _LINK_GEOMS]
+    return max(radii) if radii else None
+
+
+def pin_radius_from_geometry(model: mujoco.MjModel, joint_id: int) -> float:
+    """Default pin radius of a joint [m]: half the radius of the thinner of the two links it joins.
+
+    A link's radius is that of its (largest) cylinder or capsule geom; on the Huminitive arm these
+    are the Table 4 links as Al6061 cylinders, ``r = sqrt(m / (rho pi L))``. The pin and the bush
+    wall around it then share the thinner link's section equally. A body without such a geom (the
+    world of a bare scene) does not count; if neither has one, pass ``pin_radius_m`` explicitly.
+    """
+    child = int(model.jnt_bodyid[joint_id])
+    parent = int(model.body_parentid[child])
+    radii = [r for r in (_link_radius_m(model, child), _link_radius_m(model, parent)) if r is not None]
+    if not radii:
+        name = model.joint(joint_id).name
+        raise ValueError(f"joint {name!r}: no cylinder or capsule link geom on either side to derive a pin "
+                         "radius from; give PinJointFriction(pin_radius_m=...)")
+    return 0.5 * min(radii)
 
 
 class JointFrictionApplier:
-    """Applies per-joint :class:`JointFriction` to a compiled MuJoCo model at every step.
+    """Applies per-joint :class:`JointFriction` or :class:`PinJointFriction` to a compiled MuJoCo
+    model at every step.
 
     Call :meth:`update` before each ``mj_step`` (the :class:`huminitive_env.arm.ArmSim` step
     loop does). :meth:`friction_torques` returns the friction torque that acted on each joint
     during the last step (constraint force plus viscous force), signed as a generalized force
-    (it opposes the motion).
+    (it opposes the motion). Per joint, the dry bound written into ``dof_frictionloss`` is::
+
+        tc_eff + dtau exp(-c_tr |qd|) + mur_eff |F_joint|
+
+    with, for a constant joint, ``tc_eff = tau_c * wear``, ``dtau = tau_brk - tau_c``, ``mur = 0``;
+    for a pin joint ``tc = 0``, ``dtau = tau_s``, ``mur_eff = mu r * wear`` (load term evaluated
+    only when some joint is a pin joint).
     """
 
-    def __init__(self, model: mujoco.MjModel, joint_names: Sequence[str], params: Sequence[JointFriction]):
+    def __init__(self, model: mujoco.MjModel, joint_names: Sequence[str],
+                 params: Sequence[JointFriction | PinJointFriction]):
         if len(joint_names) != len(params):
             raise ValueError(f"{len(joint_names)} joints but {len(params)} friction parameter sets")
         self.model = model
         self.joint_names = tuple(joint_names)
         self.params = tuple(params)
-        dofs = []
+        dofs, jids = [], []
         for name in joint_names:
             jid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, name)
             if jid < 0:
@@ -128,12 +188,44 @@ class JointFrictionApplier:
             if int(model.jnt_type[jid]) not in (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE)):
                 raise ValueError(f"joint {name!r} is not a 1-dof joint")
             dofs.append(int(model.jnt_dofadr[jid]))
+            jids.append(jid)
         self.dofs = np.array(dofs, dtype=np.intp)
-        tb, tc, f, ct, _ = (np.atleast_1d(a).astype(float) for a in _as_arrays(list(params)))
-        self._tc = tc
-        self._dtau = tb - tc
+        self.joint_ids = np.array(jids, dtype=np.intp)
+        self.bodies = model.jnt_bodyid[self.joint_ids].astype(np.intp)
+        n = len(dofs)
+        tc, dtau, f, ct = np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n)
+        mur = np.zeros(n)
+        self.pin_radius_m = np.full(n, np.nan)
+        """Pin radius of each pin joint [m] (NaN for constant-parameter joints)."""
+        for i, (jid, p) in enumerate(zip(jids, params)):
+            if isinstance(p, PinJointFriction):
+                r = p.pin_radius_m if p.pin_radius_m is not None else pin_radius_from_geometry(model, jid)
+                self.pin_radius_m[i] = r
+                mur[i] = p.friction_coeff * r
+                dtau[i] = p.stribeck_torque_nm
+                f[i] = p.viscous_coeff_nms_per_rad
+                ct[i] = p.transition_coeff_s_per_rad
+            elif isinstance(p, JointFriction):
+                tc[i] = p.coulomb_torque_nm
+                dtau[i] = p.breakaway_torque_nm - p.coulomb_torque_nm
+                f[i] = p.viscous_coeff_nms_per_rad
+                ct[i] = p.transition_coeff_s_per_rad
+            else:
+                raise ValueError(f"joint {joint_names[i]!r}: friction must be a JointFriction or PinJointFriction, "
+                                 f"got {type(p).__name__}")
+        self.load_dependent = bool(np.any([isinstance(p, PinJointFriction) for p in params]))
+        """True when some joint's Coulomb part follows its load (one mj_rnePostConstraint per step)."""
+        self._tc0, self._mur0 = tc, mur
+        self._tc = tc.copy()  # effective (wear-scaled) values, updated in place: the kernel points at them
+        self._mur = mur.copy()
+        self._dtau = dtau
         self._neg_ct = -ct
-        self._buf = np.empty(len(dofs))
+        self.wear_factor = 1.0
+        """Multiplier of the Coulomb parts now in effect (:meth:`set_wear_factor`) [-]."""
+        self.reaction_force_n = np.zeros(n)
+        """|F_joint| used for the last bound of each joint [N] (zeros unless :attr:`load_dependent`)."""
+        self._buf = np.empty(n)
+        self._buf2 = np.empty(n)
         order = np.argsort(self.dofs)
         self.dofs_sorted = self.dofs[order]
         self._sorted_to_joint = order
@@ -148,6 +240,24 @@ class JointFrictionApplier:
                 stacklevel=3,
             )
         self._views: tuple | None = None  # (data, qvel view, frictionloss view), bound lazily
+
+    def set_wear_factor(self, factor: float) -> None:
+        """Scale every joint's Coulomb part (``tau_c`` or ``mu r``) by ``factor`` from the next step on."""
+        factor = float(factor)
+        if not (np.isfinite(factor) and factor >= 0):
+            raise ValueError(f"wear factor must be finite and >= 0, got {factor!r}")
+        np.multiply(self._tc0, factor, out=self._tc)
+        np.multiply(self._mur0, factor, out=self._mur)
+        self.wear_factor = factor
+
+    @property
+    def coulomb_coeff_m(self) -> np.ndarray:
+        """``mu r`` now in effect per joint (wear included; 0 for constant joints) [m], copy."""
+        return self._mur.copy()
+
+    def load_coulomb_torque_nm(self) -> np.ndarray:
+        """Load-dependent Coulomb bound of the last update, ``mu r |F|`` per joint [N m]."""
+        return self._mur * self.reaction_force_n
 
     def _bind(self, data: mujoco.MjData):
         """Cache numpy views of the joints' velocities and friction bounds (hot path)."""
@@ -170,10 +280,17 @@ class JointFrictionApplier:
         np.multiply(buf, self._neg_ct, out=buf)
         np.exp(buf, out=buf)
         np.multiply(buf, self._dtau, out=buf)
-        if bound is not None:
-            np.add(buf, self._tc, out=bound)
-        else:
-            self.model.dof_frictionloss[self.dofs] = buf + self._tc
+        if bound is None:
+            bound = self._buf2
+        np.add(buf, self._tc, out=bound)
+        if self.load_dependent:
+            # |F| of the state the last mj_step evaluated (one-step lag), the C kernel's arithmetic
+            mujoco.mj_rnePostConstraint(self.model, data)
+            F = _force_norm(data.cfrc_int[self.bodies], out=self.reaction_force_n)
+            np.multiply(self._mur, F, out=buf)
+            np.add(bound, buf, out=bound)
+        if views[2] is None:
+            self.model.dof_frictionloss[self.dofs] = bound
 
     def friction_torques(self, data: mujoco.MjData) -> np.ndarray:
         """Friction torque on each joint in the last step [N m], generalized-force sign."""

@@ -29,7 +29,7 @@ import mujoco
 import numpy as np
 
 from huminitive_env.params import FingerParams, ObjectParams
-from huminitive_env.scene_builder import GRIPPER_PREFIX, N_FINGERS, object_prefix
+from huminitive_env.scene_builder import DRIVEN_ROLLERS, GRIPPER_PREFIX, N_FINGERS, PIVOT_FINGER, object_prefix
 
 __all__ = ["SoftGripper", "N_FLOOR_N"]
 
@@ -76,6 +76,19 @@ class SoftGripper:
         self.grasp_site = _id(model, S, f"{p}grasp_center")
         self.actuator = _id(model, A, f"{p}grip")
         self.touch_adr = np.array([model.sensor_adr[_id(model, SENS, f"{p}pad_{i}_touch")] for i in range(1, 4)])
+        # Rolling fingertips (scene_builder.add_rolling_fingertips), if the model has them.
+        self.has_rollers = mujoco.mj_name2id(model, J, f"{p}roller_1") >= 0
+        if self.has_rollers:
+            self.roller_joints = np.array([_id(model, J, f"{p}roller_{i}") for i in DRIVEN_ROLLERS])
+            self.roll_actuators = np.array([_id(model, A, f"{p}roll_{i}") for i in DRIVEN_ROLLERS])
+            self.roller_radius_m = float(model.geom_size[_id(model, mujoco.mjtObj.mjOBJ_GEOM, f"{p}roller_1"), 0])
+            """Radius of the rollers [m] (MJCF, ``rolling_fingertip.xml``)."""
+        else:
+            self.roller_joints = np.zeros(0, dtype=int)
+            self.roll_actuators = np.zeros(0, dtype=int)
+            self.roller_radius_m = 0.0
+        self.roller_qadr = model.jnt_qposadr[self.roller_joints]
+        self.roller_dofs = model.jnt_dofadr[self.roller_joints]
         # pairs pad_i <-> object, per object
         self.object_bodies: dict[str, int] = {}
         self.object_geoms: dict[str, int] = {}
@@ -195,3 +208,36 @@ class SoftGripper:
     def pad_shear(self, data) -> np.ndarray:
         """Pad shear displacement along the approach axis [m], positive towards the fingertips."""
         return data.qpos[self.shear_qadr].copy()
+
+    # -- rolling fingertips (in-grasp rotation variant) ----------------------------------
+    def _require_rollers(self) -> None:
+        if not self.has_rollers:
+            raise ValueError("this model has no rolling fingertips: build it with rolling_fingertips=True")
+
+    def set_roll_rate(self, data: mujoco.MjData, rate_rad_s: float) -> None:
+        """Rate command of both rollers [rad/s], clamped to the servos' ctrlrange (the servos
+        integrate it into their angle setpoints). A positive rate turns a grasped object
+        positively about the grasp axis :meth:`grasp_axis` (rolling without slip: at
+        ``rate * roller_radius_m / (distance of the roller contact from the grasp axis)``)."""
+        self._require_rollers()
+        lo, hi = self.model.actuator_ctrlrange[self.roll_actuators[0]]
+        data.ctrl[self.roll_actuators] = float(np.clip(rate_rad_s, lo, hi))
+
+    def roller_angles(self, data: mujoco.MjData) -> np.ndarray:
+        """Hinge angles of the rollers of fingers 1 and 2 [rad] (positive: the object turns positively about the grasp axis)."""
+        self._require_rollers()
+        return data.qpos[self.roller_qadr].copy()
+
+    def roller_rates(self, data: mujoco.MjData) -> np.ndarray:
+        """Hinge rates of the rollers of fingers 1 and 2 [rad/s]."""
+        self._require_rollers()
+        return data.qvel[self.roller_dofs].copy()
+
+    def grasp_axis(self, data: mujoco.MjData) -> np.ndarray:
+        """Unit vector of the grasp axis in the world: from the grasp centre towards the pivot
+        finger's pad (:data:`~huminitive_env.scene_builder.PIVOT_FINGER`), at the last forward pass."""
+        v = data.xpos[self.pad_bodies[PIVOT_FINGER - 1]] - data.site_xpos[self.grasp_site]
+        # only its component across the approach axis (the pad stands off the grasp centre along it)
+        a = data.site_xmat[self.grasp_site].reshape(3, 3)[:, 0]
+        v = v - a * float(a @ v)
+        return v / np.linalg.norm(v)

@@ -6,7 +6,9 @@
  *   1. PID of paper eq. 7 at the physics rate (huminitive_env.pid.PID with its default
  *      discretisation: forward-Euler integrator, backward-Euler derivative filter on the
  *      error, conditional-integration anti-windup, integral and output clamps);
- *   2. joint dry-friction bound  tau_c + (tau_brk - tau_c) exp(-c_tr |qd|)  -> dof_frictionloss;
+ *   2. joint dry-friction bound  tau_c + (tau_brk - tau_c) exp(-c_tr |qd|) [+ mu r |F_joint|]
+ *      -> dof_frictionloss (the load term only when some joint is a pin joint: |F_joint| from
+ *      mj_rnePostConstraint on the state the previous mj_step evaluated, a one-step lag);
  *   3. gripper: eq. 6 pad-pair friction  mu s max(N, N_floor)^(m-1)  and the Rf interface force;
  *   4. mechanical work of the arm torques;
  *   5. mj_step;
@@ -35,8 +37,12 @@ typedef struct {
   int use_pid, anti_windup;
   const double *target, *kp, *ki_dt, *a, *b, *umax, *umin, *int_hi, *int_lo;
   double *x, *d, *s_prev;
-  /* joint friction */
+  /* joint friction (tc and mur are the wear-scaled arrays of the Python applier) */
   const double *tc, *dtau, *neg_ct;
+  int use_load;           /* 1: add the load-dependent Coulomb term mur |F_joint| */
+  int body[HM_MAXJ];      /* child body of each joint (its cfrc_int is the transmitted force) */
+  const double* mur;      /* mu * r_pin [m], 0 on constant-parameter joints */
+  double* reaction;       /* out: |F_joint| used for the bound [N] (shared with Python) */
   /* gripper (use_gripper = 0 for the bare arm) */
   int use_gripper;
   int touch_adr[HM_NPAD], pair[HM_NPAD], pad_body[HM_NPAD], pad_site[HM_NPAD];
@@ -75,7 +81,22 @@ static void hm_pid(const mjModel* m, mjData* d, HmKernel* k) {
   }
 }
 
-static void hm_friction(mjModel* m, const mjData* d, const HmKernel* k) {
+static void hm_friction(mjModel* m, mjData* d, const HmKernel* k) {
+  if (k->use_load) {
+    /* same arithmetic, in the same order, as JointFrictionApplier.update */
+    mj_rnePostConstraint(m, d);
+    for (int j = 0; j < k->nj; j++) {
+      int dof = k->dof[j];
+      const mjtNum* f = d->cfrc_int + 6 * k->body[j];
+      double s = f[3] * f[3] + f[4] * f[4];
+      s += f[5] * f[5];
+      double fn = sqrt(s);
+      k->reaction[j] = fn;
+      double b = k->tc[j] + k->dtau[j] * exp(k->neg_ct[j] * fabs(d->qvel[dof]));
+      m->dof_frictionloss[dof] = b + k->mur[j] * fn;
+    }
+    return;
+  }
   for (int j = 0; j < k->nj; j++) {
     int dof = k->dof[j];
     m->dof_frictionloss[dof] = k->tc[j] + k->dtau[j] * exp(k->neg_ct[j] * fabs(d->qvel[dof]));

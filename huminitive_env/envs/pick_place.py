@@ -18,10 +18,13 @@ from huminitive_env.params import (
     OBJECTS,
     ArmParams,
     FingerParams,
+    FrictionWear,
     JointFriction,
     ObjectParams,
     PIDGains,
+    PinJointFriction,
 )
+from huminitive_env.identified_physics import IdentifiedPhysics
 from huminitive_env.pickplace_sim import PickPlaceSim
 
 __all__ = ["PickPlaceEnv", "OBS_LAYOUT", "REWARD_TERMS"]
@@ -59,29 +62,6 @@ SAFE_PAD_FORCE_N = 3.0
 SUCCESS_RADIUS_M = 0.02
 REST_SPEED_M_S = 0.01
 RELEASED_FORCE_N = 0.01
-
-
-def _arm_params_from_identified(path: str) -> ArmParams:
-    """Joint friction of an identified model file (``huminitive-id fit --out``) as ArmParams.
-
-    The environment's arm is the built-in one, so only the friction effects (Coulomb, Stribeck,
-    viscous) carry over; any other effect in the file is named in a warning and not applied.
-    """
-    import warnings
-
-    from huminitive_env.identify.model import Model
-
-    model = Model.load(path)
-    friction_effects = {"coulomb", "stribeck", "viscous"}
-    other = sorted({e.name for e in model.effects} - friction_effects)
-    if other:
-        warnings.warn(f"{path}: effects {other} are not represented in Huminitive-PickPlace-v0 and are "
-                      "not applied (only the joint friction is)", stacklevel=3)
-    params = model.arm_params()
-    unknown = sorted(set(params.friction) - set(ARM_JOINT_NAMES))
-    if unknown:
-        raise ValueError(f"{path}: joints {unknown} are not joints of the environment's arm {list(ARM_JOINT_NAMES)}")
-    return params
 
 
 class PickPlaceEnv(MujocoEnv):
@@ -170,8 +150,11 @@ class PickPlaceEnv(MujocoEnv):
 
     `info` also holds `is_success`, `object_broken`, `object_bruised`, `peak_contact_force`
     [N, largest contact normal force on the object so far], `placement_error` [m, e],
-    `cycle_time` [s since reset], `joint_energy` [J, mechanical joint work so far] and
-    `object`.
+    `cycle_time` [s since reset], `joint_energy` [J, mechanical joint work so far],
+    `object`. With `friction_wear` also `operating_time` [s, simulated operating time of the
+    joints, accumulated across episodes: reset does not clear it, so a re-seeded reset repeats
+    the episode's draws but not the joints' age] and `friction_wear_factor` [-, the law's
+    multiplier of the Coulomb friction now in effect].
 
     ## Arguments
 
@@ -182,9 +165,12 @@ class PickPlaceEnv(MujocoEnv):
     | control_mode | "joint_delta" | "joint_delta" or "torque" |
     | frame_skip | 10 | physics steps per env step |
     | max_joint_delta | 0.04 | joint-target change per step at a = 1 [rad] |
-    | joint_friction | ENV_JOINT_FRICTION | one JointFriction for every arm joint (Table 3 shape, 0.5 N m breakaway) |
+    | joint_friction | ENV_JOINT_FRICTION | one JointFriction for every arm joint (Table 3 shape, 0.5 N m breakaway); with joint_friction_model="load" also a PinJointFriction |
+    | joint_friction_model | "constant" | "constant": joint_friction as given; "load": its Coulomb part becomes mu r abs(F_joint), F_joint the force the joint transmits (PinJointFriction: mu 0.095 from the paper's tribometer, pin radius from the link geometry, Stribeck and viscous parts of joint_friction kept) on the joints arm_params leaves out |
+    | friction_wear | None | FrictionWear: the joints' Coulomb friction drifts with the operating time (run-in, linear wear per hour) |
+    | operating_time_s | 0.0 | operating time the joints have already run at construction [s] |
     | arm_params | None | ArmParams (per-joint friction and PID gains); joints it leaves out get joint_friction and the paper's gains |
-    | identified_model | None | a model file written by `huminitive-id fit --out` (its joint friction is used; other effects are reported, not applied) |
+    | identified_model | None | a model file written by `huminitive-id fit --out`: its joint friction, structural effects (payload, link mass, armature) and per-step effects (lag, delay, saturation, sensor offset, load-dependent and user effects) act in the simulation (huminitive_env.identified_physics); transmission effects (backlash, elasticity) are refused |
     | fingers | None | three FingerParams (Ks, Rd, Rf, Mf, mu, m) |
     | object_params | None | ObjectParams by object name |
     | render_mode | None | "rgb_array" or "human" |
@@ -206,6 +192,9 @@ class PickPlaceEnv(MujocoEnv):
         frame_skip: int = 10,
         max_joint_delta: float = 0.04,
         joint_friction: JointFriction = ENV_JOINT_FRICTION,
+        joint_friction_model: str = "constant",
+        friction_wear: FrictionWear | None = None,
+        operating_time_s: float = 0.0,
         arm_params: ArmParams | None = None,
         identified_model: str | None = None,
         fingers: Sequence[FingerParams] | None = None,
@@ -226,9 +215,19 @@ class PickPlaceEnv(MujocoEnv):
         if isinstance(max_joint_delta, bool) or not isinstance(max_joint_delta, (int, float)) \
                 or not (math.isfinite(max_joint_delta) and max_joint_delta > 0):
             raise ValueError(f"max_joint_delta must be a number > 0 [rad], got {max_joint_delta!r}")
+        if joint_friction_model not in ("constant", "load"):
+            raise ValueError(f"joint_friction_model must be 'constant' or 'load', got {joint_friction_model!r}")
+        if not isinstance(joint_friction, (JointFriction, PinJointFriction)):
+            raise ValueError(f"joint_friction must be a JointFriction or PinJointFriction, "
+                             f"got {type(joint_friction).__name__}")
+        if isinstance(joint_friction, PinJointFriction) and joint_friction_model != "load":
+            raise ValueError("a PinJointFriction is the load-dependent model: pass joint_friction_model='load'")
+        if friction_wear is not None and not isinstance(friction_wear, FrictionWear):
+            raise ValueError(f"friction_wear must be a FrictionWear or None, got {type(friction_wear).__name__}")
         self._kwargs = dict(object=object, reward=reward, control_mode=control_mode, frame_skip=frame_skip,
                             max_joint_delta=max_joint_delta, joint_friction=joint_friction, arm_params=arm_params,
-                            identified_model=identified_model,
+                            identified_model=identified_model, joint_friction_model=joint_friction_model,
+                            friction_wear=friction_wear, operating_time_s=operating_time_s,
                             fingers=fingers, object_params=object_params, render_mode=render_mode, width=width,
                             height=height, camera_name=camera_name)
         self.object_mode = object
@@ -236,18 +235,24 @@ class PickPlaceEnv(MujocoEnv):
         self.control_mode = control_mode
         self.max_joint_delta = float(max_joint_delta)
         objects = ("egg", "tomato") if object == "random" else (object,)
+        identified = None
         if identified_model is not None:
             if arm_params is not None:
                 raise ValueError("give either arm_params or identified_model, not both")
-            arm_params = _arm_params_from_identified(identified_model)
+            identified = IdentifiedPhysics(identified_model, ARM_JOINT_NAMES)
+            arm_params = identified.arm_params()
         # Joints that arm_params leaves out get joint_friction and the paper's PID gains.
         given = arm_params if arm_params is not None else ArmParams()
+        if joint_friction_model == "load" and isinstance(joint_friction, JointFriction):
+            joint_friction = PinJointFriction.from_joint_friction(joint_friction)
         arm_params = ArmParams(friction={j: given.friction.get(j, joint_friction) for j in ARM_JOINT_NAMES},
                                pid={j: given.pid.get(j, PIDGains()) for j in ARM_JOINT_NAMES})
         unknown = sorted((set(given.friction) | set(given.pid)) - set(ARM_JOINT_NAMES))
         if unknown:
             raise ValueError(f"arm_params names unknown joints {unknown}; the joints are {list(ARM_JOINT_NAMES)}")
-        self.sim = PickPlaceSim(objects, arm_params=arm_params, fingers=fingers, object_params=object_params)
+        self.sim = self._make_sim(objects, arm_params=arm_params, fingers=fingers, object_params=object_params,
+                                  friction_wear=friction_wear, operating_time_s=operating_time_s,
+                                  identified=identified)
         self.sim.use_pid = control_mode == "joint_delta"
         n_obs = sum(n for _, n, _ in OBS_LAYOUT)
         observation_space = spaces.Box(-np.inf, np.inf, (n_obs,), np.float32)
@@ -277,6 +282,10 @@ class PickPlaceEnv(MujocoEnv):
         self._observe_now()
 
     # ------------------------------------------------------------------ MujocoEnv hooks
+    def _make_sim(self, objects, **kwargs) -> PickPlaceSim:
+        """The physics core (a hook: subclasses build other gripper variants)."""
+        return PickPlaceSim(objects, **kwargs)
+
     def _initialize_simulation(self):
         model, data = self.sim.model, self.sim.data
         model.vis.global_.offwidth = max(model.vis.global_.offwidth, self.width)
@@ -333,7 +342,7 @@ class PickPlaceEnv(MujocoEnv):
             np.clip(q, self._joint_lo, self._joint_hi, out=q)
             sim.q_target = q
         else:
-            d.ctrl[self._arm.actuators] = a[:4] * self._arm.torque_limit_nm
+            sim.set_torque_command(a[:4] * self._arm.torque_limit_nm)
         d.ctrl[self._grip.actuator] = self._grip_lo + (a[4] + 1.0) * 0.5 * (self._grip_hi - self._grip_lo)
         st = sim.state
         was_damaged = st.broken or st.bruised
@@ -428,6 +437,9 @@ class PickPlaceEnv(MujocoEnv):
             joint_energy=float(self._energy_j),
             object=self.sim.active_object,
         )
+        if self.sim.arm.wear is not None:  # the joints age across episodes: only with a wear law
+            info.update(operating_time=float(self.sim.operating_time_s),
+                        friction_wear_factor=float(self.sim.arm.wear_factor))
         return info
 
     def _get_obs(self) -> np.ndarray:
@@ -493,7 +505,10 @@ class PickPlaceEnv(MujocoEnv):
         return {"mj": copy.copy(self.data), "q_target": sim.q_target.copy(), "pid": sim.pid.__dict__.copy(),
                 "object": sim.active_object, "target": self.model.site_pos[self._target_site].copy(),
                 "damage": vars(sim.state).copy(), "episode": (self._succeeded, self._energy_j, self._t0),
-                "work": sim.work_j, "rf_applied": sim.gripper.rf_applied.copy()}
+                "work": sim.work_j, "rf_applied": sim.gripper.rf_applied.copy(),
+                "operating_time_s": sim.arm.operating_time_s,
+                "torque_command": sim.torque_command.copy(),
+                "identified": copy.deepcopy(sim.identified._act_states) if sim.identified is not None else None}
 
     def _restore_physics(self, s: dict) -> None:
         sim = self.sim
@@ -510,5 +525,10 @@ class PickPlaceEnv(MujocoEnv):
         vars(sim.state).update(s["damage"])
         self._succeeded, self._energy_j, self._t0 = s["episode"]
         sim.work_j = s["work"]
+        sim.arm.operating_time_s = s.get("operating_time_s", sim.arm.operating_time_s)
+        np.copyto(sim.torque_command, s["torque_command"])
+        if sim.identified is not None:
+            sim.identified._act_states = copy.deepcopy(s["identified"])
+        sim.arm.update_wear()
         np.copyto(sim.gripper.rf_applied, s["rf_applied"])  # in place: the kernel writes into it
         self._observe_now()

@@ -33,6 +33,8 @@ from huminitive_env.identify.effects import (  # noqa: F401
     load_plugin,
     register_effect,
 )
+from huminitive_env.identify.effects_grasp import ContactFriction, PadViscoelastic  # noqa: F401
+from huminitive_env.identify.effects_load import LoadFriction  # noqa: F401
 from huminitive_env.identify.io import Measurement, MeasurementError  # noqa: F401
 from huminitive_env.identify.model import Model, ModelContext  # noqa: F401
 from huminitive_env.identify.compare import compare  # noqa: F401
@@ -47,4 +49,5 @@ __all__ = [
     "get_effect", "load_plugin", "compare", "diagnose", "fit", "identify_loop", "ladder", "make_data", "report",
     "Plant", "Coulomb", "Viscous", "Stribeck", "Payload", "LinkMass", "Armature", "ActuatorLag", "InputDelay",
     "TorqueSaturation", "SensorOffset", "Backlash", "JointElasticity",
+    "ContactFriction", "PadViscoelastic",
 ]

@@ -48,8 +48,16 @@ def _plugins(args):
         load_plugin(p)
 
 
-def _load_model(args, joints=None):
+def _load_model(args, joints=None, meta=None):
     from huminitive_env.identify.model import Model
+
+    if getattr(args, "rig", None) == "grasp" and not args.model:
+        from huminitive_env.identify.grasp_rig import GRASP_RIG
+
+        args.model = GRASP_RIG
+    if not args.model and not getattr(args, "nominal", None) and meta and str(meta.get("model", "")).startswith(
+            "builtin:"):
+        args.model = meta["model"]  # data generated on a built-in model (e.g. the grasp rig) name it
 
     if getattr(args, "nominal", None):
         m = Model.load(args.nominal, mjcf_override=args.model, plugins=args.plugin or ())
@@ -65,7 +73,7 @@ def _load(args):
 
     _plugins(args)
     meas = Measurement.load(args.data)
-    model = _load_model(args, meas.joints)
+    model = _load_model(args, meas.joints, meas.meta)
     return meas, model
 
 
@@ -77,6 +85,8 @@ def _common(p, data=True):
     p.add_argument("--nominal", metavar="MODEL.json", help="a model file (MJCF + effects) as the starting model")
     p.add_argument("--plugin", action="append", metavar="FILE.py", help="Python file defining user effects "
                    "(repeatable)")
+    p.add_argument("--rig", choices=("arm", "grasp"), default=None, help="built-in model: the arm (default) or "
+                   "the grasp rig (builtin:huminitive_grasp_rig: pads pad_a/b/c + object lift, see docs/identify.md)")
     p.add_argument("--json", action="store_true", help="machine-readable output on stdout")
 
 
@@ -105,8 +115,15 @@ def cmd_make_data(args) -> int:
     if out.suffix.lower() != ".csv":
         raise ValueError(f"--out {out}: the measurement file must end in .csv")
     nominal = _load_model(args)
-    noise = Noise(counts_per_rev=args.counts_per_rev, position_noise_rad=args.position_noise,
-                  torque_noise_nm=args.torque_noise)
+    given = {k: v for k, v in (("counts_per_rev", args.counts_per_rev), ("position_noise_rad", args.position_noise),
+                               ("torque_noise_nm", args.torque_noise)) if v is not None}
+    noise = None  # the model's default sensing (the grasp rig: 1 um linear encoders)
+    if given:
+        from dataclasses import replace
+
+        from huminitive_env.identify.grasp_data import grasp_collection
+
+        noise = replace(grasp_collection(nominal)[2] or Noise(), **given)
     meas, answer, truth = make_data(args.hidden, seed=args.seed, duration_s=args.duration, nominal=nominal,
                                     rate_hz=args.rate, input=args.input, noise=noise, amplitude_rad=args.amplitude)
     ans = Path(args.answer) if args.answer else answer_path(out)
@@ -256,9 +273,12 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--input", choices=("setpoint", "torque"), default="setpoint",
                    help="log PID setpoints + command (default) or the torque only")
     s.add_argument("--amplitude", type=float, default=0.5, help="excitation amplitude [rad] (shrunk if needed)")
-    s.add_argument("--counts-per-rev", type=int, default=65536, help="encoder resolution (0: none)")
-    s.add_argument("--position-noise", type=float, default=2e-5, help="position noise [rad]")
-    s.add_argument("--torque-noise", type=float, default=0.01, help="torque ripple [N m]")
+    s.add_argument("--counts-per-rev", type=int, default=None, help="encoder resolution (0: none; default 65536, "
+                   "grasp rig: 2 pi / 1e-6, i.e. 1 um linear encoders)")
+    s.add_argument("--position-noise", type=float, default=None, help="position noise [rad or m] (default 2e-5; "
+                   "grasp rig 1e-6)")
+    s.add_argument("--torque-noise", type=float, default=None, help="torque/force ripple [N m or N] (default 0.01; "
+                   "grasp rig 0.005)")
     s.set_defaults(func=cmd_make_data)
 
     s = sub.add_parser("compare", help="model vs measurement: fit %, RMSE, max error",

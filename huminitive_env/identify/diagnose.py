@@ -34,14 +34,18 @@ import numpy as np
 from huminitive_env.identify.effects import EFFECTS, Effect, get_effect
 from huminitive_env.identify.failure import describe_structure, failure_map, structure, whiteness
 from huminitive_env.identify.fitting import FitResult, bic_delta, fit_effects, integrated_time
+from huminitive_env.identify.grasp_rig import contact_phases
 from huminitive_env.identify.io import Measurement
 from huminitive_env.identify.model import Model
 from huminitive_env.identify.residual import Bundle
 
 __all__ = ["Candidate", "Diagnosis", "diagnose", "DEFAULT_CANDIDATES", "ACCEPT_BIC", "MIN_REDUCTION"]
 
-DEFAULT_CANDIDATES = ("coulomb", "viscous", "stribeck", "payload", "link_mass", "armature", "lag", "delay",
-                      "saturation", "sensor_offset", "elasticity", "backlash")
+DEFAULT_CANDIDATES = ("coulomb", "load_friction", "viscous", "stribeck", "payload", "link_mass", "armature", "lag", "delay",
+                      "saturation", "sensor_offset", "elasticity", "backlash", "contact_friction",
+                      "pad_viscoelastic")
+"""Library candidates; the grasp ones (contact_friction, pad_viscoelastic) apply only to models with finger
+pads and are skipped on others."""
 ACCEPT_BIC = -10.0
 MIN_REDUCTION = 0.25
 PARSIMONY_TOL = 0.05
@@ -160,7 +164,8 @@ def _evidence(e: Effect, b: Bundle, base_r, new_r, test, joints) -> dict:
     # where the removed error was (largest region by removed share)
     removed = br ** 2 - new_r[test] ** 2
     fm = failure_map(np.sqrt(np.maximum(removed, 0)), b.q[test], b.qd[test], b.qdd[test], b.u_smooth[test],
-                     b.t[test], joints, quantity="removed error", top=2)
+                     b.t[test], joints, quantity="removed error", top=2,
+                     extra_regions=[(lab, m[test]) for lab, m in contact_phases(b)])
     where = {j: fm[j]["summary"] for j in joints if abs(corr[j]) > 0.3}
     return {"signature": type(e).signature, "correlation_with_residual": corr, "where_removed": where}
 
@@ -188,7 +193,7 @@ def diagnose(meas: Measurement, model: Model | None = None, *, candidates: Seque
             continue
         t0 = time.perf_counter()
         cls = get_effect(name)
-        eff = cls().bind(joints)
+        eff = cls.on_model(b.ctx)
         try:
             fit = fit_effects(b, [eff], model.effects, fit_rows, w, order=list(model.effects) + [eff],
                               max_nfev=max_nfev)
@@ -212,7 +217,7 @@ def diagnose(meas: Measurement, model: Model | None = None, *, candidates: Seque
     acc = [c for c in results if c.accepted]
     # structure of the starting model's residual
     fmap = failure_map(base_r[b.valid], b.q[b.valid], b.qd[b.valid], b.qdd[b.valid], b.u_smooth[b.valid],
-                       b.t[b.valid], joints)
+                       b.t[b.valid], joints, extra_regions=[(lab, m[b.valid]) for lab, m in contact_phases(b)])
     wh = whiteness(base_r[b.valid], step=b.decorrelation)
     st = structure(base_r, b.q, b.qd, b.qdd, b.u_smooth, b.t, joints, train, test)
     st_text = describe_structure(st, fmap)

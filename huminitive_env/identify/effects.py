@@ -246,6 +246,19 @@ class Effect:
     def __repr__(self) -> str:
         return f"{type(self).__name__}(joints={self.joints}, {self.values})"
 
+    @classmethod
+    def default_joints(cls, ctx) -> list[str]:
+        """The joints the effect acts on when none are given (default: all the model's joints).
+
+        Override it for effects that only make sense on some joints (the grasp effects: the pads).
+        """
+        return list(ctx.joints)
+
+    @classmethod
+    def on_model(cls, ctx, joints: Sequence[str] | None = None, **values) -> "Effect":
+        """An instance bound to a model: on ``joints``, else on :meth:`default_joints`."""
+        return cls(joints=list(joints) if joints else cls.default_joints(ctx), **values).bind(ctx.joints)
+
     # ------------------------------------------------------------------ hooks (defaults)
     def has_hook(self, hook: str) -> bool:
         return getattr(type(self), hook) is not getattr(Effect, hook)

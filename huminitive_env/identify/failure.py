@@ -61,15 +61,20 @@ def _at(label: str) -> str:
     return label if label.split(" ", 1)[0] in ("within", "in", "during", "at", "while") else f"at {label}"
 
 
-def failure_map(residual, q, qd, qdd, u, t, joints, *, quantity: str = "torque error", top: int = 6) -> dict:
-    """Ranked error shares per joint. Returns ``{joint: {"rms", "regions": [...], "summary"}}``."""
+def failure_map(residual, q, qd, qdd, u, t, joints, *, quantity: str = "torque error", top: int = 6,
+                extra_regions=None) -> dict:
+    """Ranked error shares per joint. Returns ``{joint: {"rms", "regions": [...], "summary"}}``.
+
+    ``extra_regions``: ``(label, mask)`` pairs over the same samples added to every joint's regions
+    (the gripper contact phases of grasp data, :func:`huminitive_env.identify.grasp_rig.contact_phases`).
+    """
     out = {}
     total_all = float(np.sum(residual ** 2)) or 1.0
     for j, name in enumerate(joints):
         r2 = residual[:, j] ** 2
         tot = float(r2.sum())
         entries = []
-        for label, m in regions(q, qd, qdd, u, t, j):
+        for label, m in regions(q, qd, qdd, u, t, j) + list(extra_regions or []):
             if not m.any():
                 continue
             share = float(r2[m].sum() / tot) if tot > 0 else 0.0

@@ -54,13 +54,13 @@ class FitOutcome:
         return rows
 
 
-def _as_effect(x, joints) -> Effect:
+def _as_effect(x, ctx) -> Effect:
     if isinstance(x, Effect):
-        return x.bind(joints)
+        return x.bind(ctx.joints)
     if isinstance(x, type) and issubclass(x, Effect):
-        return x().bind(joints)
+        return x.on_model(ctx)
     name, _, js = str(x).partition("@")
-    return get_effect(name)(joints=js.split("+") if js else None).bind(joints)
+    return get_effect(name).on_model(ctx, js.split("+") if js else None)
 
 
 def fit(meas: Measurement, model: Model, add: Sequence = (), *, refit_existing: bool = False,
@@ -68,7 +68,7 @@ def fit(meas: Measurement, model: Model, add: Sequence = (), *, refit_existing: 
     """Fit ``add`` (names like ``"coulomb"`` / ``"coulomb@elbow+wrist"`` or Effect instances/classes)
     on top of ``model``; returns the new model with fitted values."""
     t0 = time.perf_counter()
-    new = [_as_effect(x, model.ctx.joints) for x in add]
+    new = [_as_effect(x, model.ctx) for x in add]
     b = bundle or Bundle(model, meas)
     train, _ = b.split()
     rows = b.fit_rows(train)

@@ -23,6 +23,7 @@ import math
 from dataclasses import asdict, dataclass
 from typing import Sequence
 
+import mujoco
 import numpy as np
 
 from huminitive_env.identify.effects import Effect, get_effect
@@ -212,26 +213,49 @@ def parse_hidden(text: str | Sequence, rng: np.random.Generator | None = None) -
     return out
 
 
+class _Scales(dict):
+    """Joint scales; ``"load"`` (RMS torque / RMS transmitted force [N m / N = m], for
+    ``load_friction``) is computed on first use only (it needs an inverse-dynamics pass)."""
+
+    def __init__(self, model: Model, rec, skip: int, values: dict):
+        super().__init__(values)
+        self._model, self._rec, self._skip = model, rec, skip
+
+    def __missing__(self, key):
+        if key != "load":
+            raise KeyError(key)
+        from huminitive_env.identify.effects_load import reaction_forces_along
+
+        ctx, rec, k = self._model.ctx, self._rec, self._skip
+        m = ctx.load_spec().compile()
+        m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT)
+        qdd = np.gradient(rec.qd_link, rec.t, axis=0)
+        F = reaction_forces_along(m, ctx.qadr, ctx.dofs, ctx.jids, ctx.home_full, rec.q_link[k:], rec.qd_link[k:],
+                                  qdd[k:])
+        self[key] = self["torque"] / np.maximum(np.sqrt(np.mean(F * F, axis=0)), 1e-6)
+        return self[key]
+
+
 def joint_scales(model: Model, rec) -> dict[str, np.ndarray]:
     ctx = model.ctx
     u = rec.u[len(rec.u) // 10:]
     qd = rec.qd_link[len(rec.u) // 10:]
     torque = np.sqrt(np.mean(u * u, axis=0))
-    return {
+    return _Scales(model, rec, len(rec.u) // 10, {
         "torque": torque,
         "damping": torque / np.maximum(np.sqrt(np.mean(qd * qd, axis=0)), 1e-6),
         "inertia": np.array([ctx.inertia_diag[j] for j in ctx.joints]),
         "command": np.abs(u).max(axis=0),
         "compliance": 1.0 / np.maximum(torque, 1e-6),
-    }
+    })
 
 
 def _truth_effect(name, joints, values, model: Model, scales, rng) -> Effect:
     if isinstance(name, Effect):
         return name.bind(model.ctx.joints)
     cls = get_effect(name)
-    joints = list(joints) if joints else list(model.ctx.joints)
-    eff = cls(joints=joints)
+    eff = cls.on_model(model.ctx, joints)
+    joints = list(eff.joints)
     idx = model.ctx.joint_index(joints)
     vals = {}
     for p in cls.params:
@@ -250,9 +274,15 @@ def _truth_effect(name, joints, values, model: Model, scales, rng) -> Effect:
 
 
 def make_data(hidden="none", seed: int = 0, duration_s: float = 30.0, nominal: Model | None = None,
-              rate_hz: float | None = None, input: str = "setpoint", noise: Noise = Noise(),
-              amplitude_rad: float = 0.5):
+              rate_hz: float | None = None, input: str = "setpoint", noise: Noise | None = None,
+              amplitude_rad: float = 0.5, excitation=None, pid_gains=None):
     """Generate a measurement of truth = ``nominal`` + ``hidden`` effects.
+
+    ``excitation(model, seed, amplitude, duration_s, check=...)`` returns the setpoint generator
+    (default :func:`excitation_for`), ``pid_gains`` the data-collection PID (default
+    :func:`collection_pid`), ``noise`` the sensing (default :class:`Noise`). A grasp rig
+    (finger pads + object slide joint) brings its own three unless given
+    (:func:`huminitive_env.identify.grasp_data.grasp_collection`).
 
     Returns ``(measurement, answer, truth_model)``; ``answer`` is the dict written to the
     answer file (hidden effects with their values, truth and nominal model, noise, seed).
@@ -262,6 +292,13 @@ def make_data(hidden="none", seed: int = 0, duration_s: float = 30.0, nominal: M
     if not (math.isfinite(duration_s) and duration_s > 0):
         raise ValueError(f"duration must be > 0 s, got {duration_s!r}")
     nominal = nominal or Model()
+    if excitation is None and pid_gains is None:
+        from huminitive_env.identify.grasp_data import grasp_collection
+
+        excitation, pid_gains, grasp_noise, grasp_rate = grasp_collection(nominal)  # all None unless a grasp rig
+        noise = noise if noise is not None else grasp_noise
+        rate_hz = rate_hz or grasp_rate
+    noise = noise if noise is not None else Noise()
     rng = np.random.default_rng(seed)
     specs = parse_hidden(hidden, rng)
     for name, _, _ in specs:
@@ -271,13 +308,13 @@ def make_data(hidden="none", seed: int = 0, duration_s: float = 30.0, nominal: M
     n = int(round(duration_s / dt))
     check = FreeMotionCheck(nominal, clearance_m=0.05)  # setpoints: 5 cm clear
     touch = FreeMotionCheck(nominal, clearance_m=0.005, range_margin_rad=0.02)  # recorded motion: no contact
-    gains = collection_pid(nominal)
+    gains = list(pid_gains) if pid_gains is not None else collection_pid(nominal)
     ctrl = controller_dict(gains, nominal.ctx.joints, nominal.ctx.torque_limit, 1.0 / dt)
     t = dt * np.arange(n)
     nj = nominal.ctx.n_joints
     truth_effects = truth = None
     for attempt in range(4):
-        exc = excitation_for(nominal, seed, amplitude_rad * 0.85 ** attempt, duration_s, check=check)
+        exc = (excitation or excitation_for)(nominal, seed, amplitude_rad * 0.85 ** attempt, duration_s, check=check)
         q_ref = exc(t)
         if truth is None:
             # hidden values scaled by the joints' torque, speed and inertia in a nominal run
@@ -320,6 +357,8 @@ def make_data(hidden="none", seed: int = 0, duration_s: float = 30.0, nominal: M
                          "or smaller values")
     meta = {"sample_rate_hz": 1.0 / dt, "source": "huminitive-id make-data",
             "excitation": exc.describe(), "seed": int(seed)}
+    if nominal.ctx.mjcf and nominal.ctx.mjcf.startswith("builtin:"):
+        meta["model"] = nominal.ctx.mjcf  # lets the CLI pick the generated built-in model (grasp rig)
     if input == "setpoint":
         meas = Measurement(t=t, joints=nominal.ctx.joints, q=rec.q_meas, tau=rec.u, q_ref=q_ref, input="setpoint",
                            controller=ctrl, meta=meta, source="make-data")

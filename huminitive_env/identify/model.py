@@ -39,9 +39,13 @@ class ModelContext:
     """
 
     def __init__(self, mjcf: str | Path | None = None, joints: Sequence[str] | None = None):
+        self._xml = None
         if mjcf in (None, BUILTIN):
             self.mjcf = None
             path = arm_scene_xml()
+        elif str(mjcf).startswith("builtin:"):
+            self.mjcf = str(mjcf)
+            path = self._builtin_path(self.mjcf)
         else:
             self.mjcf = str(mjcf)
             path = Path(mjcf)
@@ -49,7 +53,8 @@ class ModelContext:
                 raise FileNotFoundError(f"MJCF file not found: {path}")
         self.path = Path(path)
         try:
-            self.model = mujoco.MjModel.from_xml_path(str(self.path))
+            self.model = (mujoco.MjModel.from_xml_string(self._xml) if self._xml is not None
+                          else mujoco.MjModel.from_xml_path(str(self.path)))
         except Exception as exc:  # mujoco raises ValueError with the compiler message
             raise ValueError(f"{self.path}: MuJoCo could not compile the model: {exc}") from None
         m = self.model
@@ -106,6 +111,15 @@ class ModelContext:
         self.dt = float(m.opt.timestep)
         self.rotor_of: dict[str, str] = {}
 
+    def _builtin_path(self, name: str) -> Path:
+        """Generated built-in models (``builtin:huminitive_grasp_rig``): the XML is kept in memory."""
+        from huminitive_env.identify.grasp_rig import GRASP_RIG, grasp_rig_xml
+
+        if name != GRASP_RIG:
+            raise ValueError(f"unknown built-in model {name!r}; built-in models are {BUILTIN!r}, {GRASP_RIG!r}")
+        self._xml = grasp_rig_xml()
+        return Path(name)
+
     def _actuators_of(self, jid: int) -> list[int]:
         m = self.model
         return [a for a in range(m.nu) if m.actuator_trnid[a, 0] == jid
@@ -138,6 +152,8 @@ class ModelContext:
         return cache[key]
 
     def load_spec(self) -> mujoco.MjSpec:
+        if self._xml is not None:
+            return mujoco.MjSpec.from_string(self._xml)
         return mujoco.MjSpec.from_file(str(self.path))
 
     def with_dt(self, dt: float) -> "ModelContext":
@@ -294,7 +310,7 @@ class Model:
         for p in resolved:
             load_plugin(p)
         mjcf = mjcf_override or d.get("mjcf") or BUILTIN
-        if mjcf != BUILTIN and not Path(mjcf).is_absolute() and not Path(mjcf).exists():
+        if not str(mjcf).startswith("builtin:") and not Path(mjcf).is_absolute() and not Path(mjcf).exists():
             mjcf = str(base / mjcf)
         model = cls(mjcf=mjcf, joints=d.get("joints"), plugins=resolved, name=d.get("name", "model"))
         for k, e in enumerate(d.get("effects") or []):

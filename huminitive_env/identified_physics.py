@@ -1,0 +1,155 @@
+"""An identified model (``huminitive-id fit --out``) acting inside the pick-place simulation.
+
+``huminitive-id`` fits a model = MJCF + effects to measurements (:mod:`huminitive_env.identify`).
+:class:`IdentifiedPhysics` carries that model's effects into
+:class:`huminitive_env.pickplace_sim.PickPlaceSim`, so a policy trains on the arm that matches
+the measurements. Each effect enters through the same hook it uses in the identification
+simulation (:class:`huminitive_env.identify.sim.Plant`), now at every 2 ms physics step:
+
+===============================  ===========================================================
+hook                             where it acts in the pick-place simulation
+===============================  ===========================================================
+``friction``                     joint friction (Coulomb, Stribeck, viscous) -> the arm's
+                                 :class:`~huminitive_env.params.ArmParams` (paper friction route)
+``edit_spec``                    structural edits (payload, link mass, armature) on the scene's
+                                 MjSpec before it is compiled
+``sense``                        the joint positions the arm's PID sees (sensor offset);
+                                 observations stay the simulator's true state, like every other
+                                 observation of the environment
+``actuator_init/actuator_step``  the PID's torque command on its way to the joint (lag, delay,
+                                 saturation), every physics step
+``passive_torque``               explicit joint torques (user effects) into ``qfrc_applied``
+``friction_bound``               state-dependent dry friction (load-dependent, user effects):
+                                 added to ``dof_frictionloss`` before every physics step
+===============================  ===========================================================
+
+Transmission effects (backlash, elasticity) put a rotor joint between the motor and the link;
+the environment's arm has no rotor, so a model file with them is refused with a clear error
+(remove the effect from the file, or simulate it with ``huminitive_env.identify.Plant``).
+
+Effects with per-step hooks run in the Python substep path (the compiled kernel knows only the
+built-in physics); friction and structural edits keep the compiled kernel.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Sequence
+
+import mujoco
+import numpy as np
+
+from huminitive_env.params import ArmParams
+
+__all__ = ["IdentifiedPhysics", "STEP_HOOKS"]
+
+STEP_HOOKS = ("sense", "actuator_step", "passive_torque", "friction_bound")
+"""Hooks that act every physics step (they need the Python substep path)."""
+
+
+class IdentifiedPhysics:
+    """The effects of one identified model file, bound to a pick-place model.
+
+    Args:
+        source: a model file path (``huminitive-id fit --out``) or a
+            :class:`huminitive_env.identify.Model`.
+        arm_joints: the environment arm's joint names; every joint of the model must be one.
+    """
+
+    def __init__(self, source, arm_joints: Sequence[str]):
+        from huminitive_env.identify.model import Model
+
+        self.source = str(source) if not isinstance(source, Model) else "<Model>"
+        self.model = Model.load(source) if not isinstance(source, Model) else source
+        ctx = self.model.ctx
+        unknown = [j for j in ctx.joints if j not in arm_joints]
+        if unknown:
+            raise ValueError(f"{self.source}: joints {unknown} are not joints of the environment's arm "
+                             f"{list(arm_joints)}")
+        transmissions = [e.name for e in self.model.effects if getattr(e, "kind", "") == "transmission"]
+        if transmissions:
+            raise ValueError(f"{self.source}: effects {transmissions} add a rotor joint between motor and link, "
+                             "which the environment's arm does not have; remove them from the model file or "
+                             "simulate them with huminitive_env.identify.Plant")
+        self.joints = tuple(ctx.joints)
+        self.effects = tuple(self.model.effects)
+        self.sensors = [e for e in self.effects if e.has_hook("sense")]
+        self.actuators = [e for e in self.effects if e.has_hook("actuator_step")]
+        self.passive = [e for e in self.effects if e.has_hook("passive_torque")]
+        self.bounds = [e for e in self.effects if e.has_hook("friction_bound")]
+        self.ctx = None
+        self._act_states: list = []
+
+    # ------------------------------------------------------------------ build time
+    @property
+    def per_step(self) -> bool:
+        """True when some effect acts every physics step (Python substep path)."""
+        return bool(self.sensors or self.actuators or self.passive or self.bounds)
+
+    def effect_names(self) -> list[str]:
+        return [e.name for e in self.effects]
+
+    def arm_params(self) -> ArmParams:
+        """The model's joint friction (its friction effects and the MJCF's own values)."""
+        return self.model.arm_params()
+
+    def edit_spec(self, spec: mujoco.MjSpec) -> None:
+        """Apply the structural effects (payload, link mass, armature) to the scene's spec."""
+        ctx = self.model.ctx
+        for e in self.effects:
+            if e.has_hook("edit_spec"):
+                try:
+                    e.edit_spec(spec, ctx, e.values)
+                except Exception as exc:
+                    raise ValueError(f"{self.source}: effect {e.name!r} cannot edit the pick-place scene: {exc}") \
+                        from None
+
+    def bind(self, model: mujoco.MjModel, dt: float) -> None:
+        """Index the effects' joints in the compiled scene (a context with the scene's ids, step ``dt``)."""
+        ctx = self.model.ctx.with_dt(dt)
+        jid = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, j) for j in self.joints]
+        ctx.model = model
+        ctx.jids = np.array(jid)
+        ctx.dofs = model.jnt_dofadr[ctx.jids].copy()
+        ctx.qadr = model.jnt_qposadr[ctx.jids].copy()
+        ctx.actuators = np.array([next(a for a in range(model.nu) if model.actuator_trnid[a, 0] == i)
+                                  for i in jid])
+        self.ctx = ctx
+        self.dofs = ctx.dofs
+        self.qadr = ctx.qadr
+
+    # ------------------------------------------------------------------ every physics step
+    def reset(self, u0: np.ndarray) -> None:
+        """Actuator effects start as if the command ``u0`` [N m] had been held (at rest)."""
+        self._act_states = [e.actuator_init(self.ctx, e.values, np.asarray(u0, float)) for e in self.actuators]
+
+    def sensed(self, q_true: np.ndarray) -> np.ndarray:
+        """Joint positions [rad] the PID sees."""
+        q = q_true
+        for e in self.sensors:
+            q = e.sense(q, self.ctx, e.values)
+        return q
+
+    def actuate(self, u: np.ndarray) -> np.ndarray:
+        """The torque [N m] that reaches the joints for a commanded ``u``."""
+        a = u
+        for e, st in zip(self.actuators, self._act_states):
+            a = e.actuator_step(st, a, self.ctx, e.values)
+        return a
+
+    def apply_forces(self, model: mujoco.MjModel, data: mujoco.MjData) -> None:
+        """Passive torques into ``qfrc_applied`` and friction bounds into ``dof_frictionloss``.
+
+        Call after the joint friction applier wrote this step's bound (it adds to it).
+        """
+        if self.passive:
+            q, qd = data.qpos[self.qadr], data.qvel[self.dofs]
+            tot = np.zeros(len(self.joints))
+            for e in self.passive:
+                tot += e.passive_torque(q, qd, self.ctx, e.values)
+            data.qfrc_applied[self.dofs] = tot
+        for e in self.bounds:
+            model.dof_frictionloss[self.dofs] += e.friction_bound(model, data, self.ctx, e.values)
+
+    def describe(self) -> str:
+        return f"{Path(self.source).name if self.source != '<Model>' else self.source}: {self.model.describe()}"
