@@ -33,6 +33,12 @@ def _int_at_least(minimum: int, what: str):
     return parse
 
 
+TASKS = {
+    "pick-place": ("Huminitive-PickPlace-v0", "huminitive_env.baseline.PIDBaselinePolicy"),
+    "pick-rotate-place": ("Huminitive-PickRotatePlace-v0", "huminitive_env.baseline_rotate.RotateBaselinePolicy"),
+}
+"""Tasks of ``huminitive baseline --task``: environment id and scripted baseline policy class."""
+
 _seed = _int_at_least(0, "seeds")
 _positive_int = _int_at_least(1, "the number")
 
@@ -75,6 +81,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                                    "Huminitive-PickPlace-v0; episode i uses seed S+i. Means are +- 95 % CI "
                                    "(Student t); cycle time and placement error over successful episodes.")
     p.add_argument("--object", choices=("egg", "tomato"), default="egg", help="object to move (default egg)")
+    p.add_argument("--task", choices=tuple(TASKS), default="pick-place",
+                   help="pick-place (Huminitive-PickPlace-v0, default) or pick-rotate-place "
+                        "(Huminitive-PickRotatePlace-v0: the scripted baseline turns the object in the grasp)")
     p.add_argument("--episodes", type=_positive_int, default=20, help="number of episodes (default 20)")
     p.add_argument("--seed", type=_seed, default=0, help="seed of the first episode (default 0)")
     p.add_argument("--json", action="store_true", help="print one JSON object (null where no episode succeeded)")
@@ -92,15 +101,23 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _cmd_baseline(args) -> int:
-    from huminitive_env.baseline import PIDBaselinePolicy
+    import importlib
+
     from huminitive_env.evaluation import run_episodes, summarize
 
-    results = run_episodes(PIDBaselinePolicy, args.episodes, args.seed, env_kwargs={"object": args.object})
+    env_id, policy_path = TASKS[args.task]
+    module, name = policy_path.rsplit(".", 1)
+    policy = getattr(importlib.import_module(module), name)
+    results = run_episodes(policy, args.episodes, args.seed, env_kwargs={"object": args.object}, env_id=env_id)
     s = summarize(results)
     if args.json:
-        print(json.dumps(_json_safe({"object": args.object, "seed": args.seed, **s}), indent=2, allow_nan=False))
+        print(json.dumps(_json_safe({"env_id": env_id, "object": args.object, "seed": args.seed, **s}), indent=2,
+                         allow_nan=False))
     else:
         print(format_summary_table({args.object: s}))
+        if "turn_error_rad" in s:
+            print(f"\n|turn error| at the end: {s['turn_error_rad']:.4f} +- {s['turn_error_rad_ci95']:.4f} rad "
+                  f"(max {s['turn_error_rad_max']:.4f} rad)")
     return 0
 
 

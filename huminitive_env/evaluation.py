@@ -1,4 +1,5 @@
-"""Seeded episode runs of a policy on Huminitive-PickPlace-v0 and their summary statistics.
+"""Seeded episode runs of a policy on Huminitive-PickPlace-v0 (or -PickRotatePlace-v0) and their
+summary statistics.
 
 Any object with ``predict(obs, deterministic=True) -> (action, state)`` is a policy here: the
 PID baseline and Stable-Baselines3 models alike. Episode ``i`` of a run with seed ``S`` is
@@ -33,6 +34,8 @@ class EpisodeResult:
     placement_error_m: float
     joint_energy_j: float
     episode_return: float
+    turn_error_rad: float = math.nan
+    """|turn error| at the episode's end (Huminitive-PickRotatePlace-v0; NaN for the plain task) [rad]."""
 
 
 @dataclass
@@ -76,16 +79,19 @@ def run_episode(env: gym.Env, policy, seed: int, trace: EpisodeTrace | None = No
         bruised=bool(info["object_bruised"]), steps=steps, cycle_time_s=float(info["cycle_time"]),
         peak_contact_force_n=float(info["peak_contact_force"]), placement_error_m=float(info["placement_error"]),
         joint_energy_j=float(info["joint_energy"]), episode_return=total,
+        turn_error_rad=abs(float(info.get("turn_error", math.nan))),
     )
 
 
 def run_episodes(policy_factory: Callable[[], object], episodes: int, seed: int = 0,
-                 env_kwargs: dict | None = None, env: gym.Env | None = None) -> list[EpisodeResult]:
-    """``episodes`` seeded episodes (seeds ``seed .. seed + episodes - 1``) of one policy."""
+                 env_kwargs: dict | None = None, env: gym.Env | None = None,
+                 env_id: str = ENV_ID) -> list[EpisodeResult]:
+    """``episodes`` seeded episodes (seeds ``seed .. seed + episodes - 1``) of one policy
+    (on ``env``, or on a new ``gym.make(env_id, **env_kwargs)``)."""
     if episodes < 1:
         raise ValueError(f"episodes must be >= 1, got {episodes}")
     own = env is None
-    env = env if env is not None else gym.make(ENV_ID, **(env_kwargs or {}))
+    env = env if env is not None else gym.make(env_id, **(env_kwargs or {}))
     try:
         policy = policy_factory()
         return [run_episode(env, policy, seed + i) for i in range(episodes)]
@@ -144,4 +150,8 @@ def summarize(results: Sequence[EpisodeResult]) -> dict:
         m, h = mean_ci95([getattr(r, attr) for r in rows])
         out[key] = m
         out[f"{key}_ci95"] = h
+    turns = [r.turn_error_rad for r in results if math.isfinite(r.turn_error_rad)]
+    if turns:  # the in-grasp rotation task: |turn error| at the end, over all episodes
+        out["turn_error_rad"], out["turn_error_rad_ci95"] = mean_ci95(turns)
+        out["turn_error_rad_max"] = float(max(turns))
     return out

@@ -199,6 +199,9 @@ class JointFrictionApplier:
         """Pin radius of each pin joint [m] (NaN for constant-parameter joints)."""
         for i, (jid, p) in enumerate(zip(jids, params)):
             if isinstance(p, PinJointFriction):
+                if int(model.jnt_type[jid]) != int(mujoco.mjtJoint.mjJNT_HINGE):
+                    raise ValueError(f"joint {joint_names[i]!r}: PinJointFriction (a pin turning in its bush) needs a "
+                                     "hinge joint; use JointFriction on a slide joint")
                 r = p.pin_radius_m if p.pin_radius_m is not None else pin_radius_from_geometry(model, jid)
                 self.pin_radius_m[i] = r
                 mur[i] = p.friction_coeff * r

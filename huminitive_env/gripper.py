@@ -220,6 +220,8 @@ class SoftGripper:
         positively about the grasp axis :meth:`grasp_axis` (rolling without slip: at
         ``rate * roller_radius_m / (distance of the roller contact from the grasp axis)``)."""
         self._require_rollers()
+        if not np.isfinite(rate_rad_s):
+            raise ValueError(f"roll rate must be a finite number [rad/s], got {rate_rad_s!r}")
         lo, hi = self.model.actuator_ctrlrange[self.roll_actuators[0]]
         data.ctrl[self.roll_actuators] = float(np.clip(rate_rad_s, lo, hi))
 

@@ -23,6 +23,16 @@ hook                             where it acts in the pick-place simulation
                                  added to ``dof_frictionloss`` before every physics step
 ===============================  ===========================================================
 
+The model's joints may be any subset of the arm's, in any order (a fit follows the columns of
+the measurement); joints it does not name keep the environment's joint friction and pass
+commands unchanged. On its joints the identified model replaces the joint friction as a whole:
+friction effects it lacks are absent (a model with only ``lag`` has frictionless joints, as the
+model claims, MJCF values aside), so the environment refuses ``joint_friction_model="load"``
+with it (add a ``load_friction`` effect to the model instead). A
+``payload`` fitted on data of the bare arm also contains the gripper's mass, which the scene
+already models: fit it on a nominal that includes the gripper, or subtract it.
+``friction_bound`` terms (load-dependent friction) are not scaled by a ``FrictionWear`` law.
+
 Transmission effects (backlash, elasticity) put a rotor joint between the motor and the link;
 the environment's arm has no rotor, so a model file with them is refused with a clear error
 (remove the effect from the file, or simulate it with ``huminitive_env.identify.Plant``).
@@ -72,6 +82,8 @@ class IdentifiedPhysics:
                              "which the environment's arm does not have; remove them from the model file or "
                              "simulate them with huminitive_env.identify.Plant")
         self.joints = tuple(ctx.joints)
+        self._cols = np.array([list(arm_joints).index(j) for j in self.joints], dtype=np.intp)
+        """The model's joints as indices into the arm's joint vectors (any order, any subset)."""
         self.effects = tuple(self.model.effects)
         self.sensors = [e for e in self.effects if e.has_hook("sense")]
         self.actuators = [e for e in self.effects if e.has_hook("actuator_step")]
@@ -120,22 +132,31 @@ class IdentifiedPhysics:
 
     # ------------------------------------------------------------------ every physics step
     def reset(self, u0: np.ndarray) -> None:
-        """Actuator effects start as if the command ``u0`` [N m] had been held (at rest)."""
-        self._act_states = [e.actuator_init(self.ctx, e.values, np.asarray(u0, float)) for e in self.actuators]
+        """Actuator effects start as if the arm's command ``u0`` [N m] had been held (at rest)."""
+        u = np.asarray(u0, float)[self._cols]
+        self._act_states = [e.actuator_init(self.ctx, e.values, u) for e in self.actuators]
 
     def sensed(self, q_true: np.ndarray) -> np.ndarray:
-        """Joint positions [rad] the PID sees."""
-        q = q_true
+        """Joint positions [rad] the PID sees, in the arm's joint order (``q_true`` likewise)."""
+        if not self.sensors:
+            return q_true
+        q = q_true[self._cols]
         for e in self.sensors:
             q = e.sense(q, self.ctx, e.values)
-        return q
+        out = np.array(q_true, dtype=float)
+        out[self._cols] = q
+        return out
 
     def actuate(self, u: np.ndarray) -> np.ndarray:
-        """The torque [N m] that reaches the joints for a commanded ``u``."""
-        a = u
+        """The torque [N m] that reaches the arm's joints for its commanded ``u`` (arm order)."""
+        if not self.actuators:
+            return u
+        a = u[self._cols]
         for e, st in zip(self.actuators, self._act_states):
             a = e.actuator_step(st, a, self.ctx, e.values)
-        return a
+        out = np.array(u, dtype=float)
+        out[self._cols] = a
+        return out
 
     def apply_forces(self, model: mujoco.MjModel, data: mujoco.MjData) -> None:
         """Passive torques into ``qfrc_applied`` and friction bounds into ``dof_frictionloss``.

@@ -44,6 +44,10 @@ __all__ = [
 
 
 def _check_finite(obj, *, positive: tuple[str, ...] = (), nonnegative: tuple[str, ...] = ()) -> None:
+    for name in positive + nonnegative:
+        v = getattr(obj, name)
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise ValueError(f"{type(obj).__name__}.{name} must be a number, got {v!r}")
     for f in dataclasses.fields(obj):
         v = getattr(obj, f.name)
         if isinstance(v, (int, float)) and not isinstance(v, bool):
@@ -263,15 +267,15 @@ class FrictionWear:
     run_in_time_constant_s: float = FIG15_STABILISATION_S / 3.0
     """Time constant of the run-in relaxation [s] (Fig. 15: 5 % at 250 s -> 83.3 s)."""
     wear_per_hour: float = 0.0
-    """Linear growth of the factor per hour of operating time [1/h]."""
+    """Linear growth of the factor per hour of operating time [1/h], >= 0 (a linear fall would
+    make friction negative eventually: model friction that falls with use by run_in_factor > 1)."""
 
     def __post_init__(self) -> None:
         for name in ("run_in_factor", "run_in_time_constant_s", "wear_per_hour"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)):
                 raise ValueError(f"FrictionWear.{name} must be a number, got {v!r}")
-        # a negative wear rate (polishing) is allowed; factor() refuses to go below zero
-        _check_finite(self, positive=("run_in_factor", "run_in_time_constant_s"))
+        _check_finite(self, positive=("run_in_factor", "run_in_time_constant_s"), nonnegative=("wear_per_hour",))
 
     def factor(self, operating_time_s: float) -> float:
         """Multiplier of the Coulomb friction after ``operating_time_s`` of operation [-]."""
@@ -280,9 +284,6 @@ class FrictionWear:
             raise ValueError(f"operating time must be finite and >= 0 s, got {operating_time_s!r}")
         f = 1.0 + (self.run_in_factor - 1.0) * math.exp(-t / self.run_in_time_constant_s) \
             + self.wear_per_hour * t / 3600.0
-        if f < 0:
-            raise ValueError(f"FrictionWear factor became negative ({f:g}) at t = {t:g} s: "
-                             f"wear_per_hour = {self.wear_per_hour} is too negative")
         return f
 
     def time_for_factor(self, target: float) -> float:

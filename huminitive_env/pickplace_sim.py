@@ -203,7 +203,10 @@ class PickPlaceSim:
     def set_torque_command(self, tau_nm) -> None:
         """Joint torque command [N m] for the steps to come, used while ``use_pid`` is False;
         it reaches the joints through the identified model's actuator effects, if any."""
-        self.torque_command[:] = tau_nm
+        tau = np.asarray(tau_nm, dtype=float)
+        if tau.shape != self.torque_command.shape or not np.all(np.isfinite(tau)):
+            raise ValueError(f"torque command must be {self.torque_command.size} finite numbers [N m], got {tau_nm!r}")
+        self.torque_command[:] = tau
         self.data.ctrl[self.arm.actuators] = self.torque_command
 
     @property

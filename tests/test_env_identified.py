@@ -146,3 +146,29 @@ def test_env_with_actuator_effects_pickles_exactly(tmp_path):
         o1 = env.step(a)[0]
         o2 = twin.step(a)[0]
         assert np.array_equal(o1, o2)  # the lag's internal state travelled with the pickle
+
+
+@pytest.mark.parametrize("joints", [["wrist", "elbow", "shoulder", "yaw"], ["elbow", "wrist"]])
+def test_effects_act_on_their_named_joints_whatever_the_model_joint_order(tmp_path, joints):
+    """A fitted model follows the measurement's columns: its joints may be reordered or a subset."""
+    model = Model(joints=joints).add("sensor_offset", joints=["wrist"], offset_rad=0.1) \
+        .add("lag", joints=["wrist"], time_constant_s=0.05)
+    idp = IdentifiedPhysics(_save(tmp_path, model), ARM_JOINT_NAMES)
+    sim = PickPlaceSim(identified=idp)
+    sim.reset()
+    w = ARM_JOINT_NAMES.index("wrist")
+    q = np.array([0.1, 0.2, 0.3, 0.4])
+    expect = q.copy()
+    expect[w] += 0.1
+    assert np.array_equal(idp.sensed(q), expect)  # only the wrist reads offset
+    u = np.array([1.0, 2.0, 3.0, 4.0])
+    a = idp.actuate(u)
+    a_dt = sim.arm.dt / (0.05 + sim.arm.dt)  # backward-Euler lag from rest: one step of the filter
+    assert np.array_equal(np.delete(a, w), np.delete(u, w))  # the other joints pass unchanged
+    assert a[w] == pytest.approx(a_dt * u[w], rel=1e-12)
+
+
+def test_identified_model_refuses_the_load_friction_keyword(tmp_path):
+    path = _save(tmp_path, Model().add("coulomb", torque_nm=0.3))
+    with pytest.raises(ValueError, match="load_friction effect"):
+        gym.make("Huminitive-PickPlace-v0", identified_model=path, joint_friction_model="load")

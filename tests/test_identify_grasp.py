@@ -121,6 +121,9 @@ def test_hidden_contact_friction_found_and_refit(friction_data, nominal):
     lift = {r["region"].split("'")[1]: r for r in fm[LIFT_JOINT]["regions"] if r["region"].startswith("gripper")}
     assert lift["no contact"]["error_share"] < 0.5 * lift["no contact"]["sample_share"]
     assert lift["sliding"]["error_share"] + lift["holding, object stuck"]["error_share"] > 0.5
+    # the diagnosis words the slide joints' regions in their own units (m, m/s, N), not rad
+    texts = [r["region"] for r in d.failure[LIFT_JOINT]["regions"]] + [d.failure[LIFT_JOINT]["summary"]]
+    assert not any("rad" in x for x in texts), texts
 
 
 def test_hidden_pad_viscoelastic_found_and_refit(nominal):

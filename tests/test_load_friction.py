@@ -330,10 +330,19 @@ def test_bad_uses_refused():
 
     with pytest.raises(ValueError, match="operating time"):
         FrictionWear().factor(-1.0)
-    with pytest.raises(ValueError, match="negative"):
-        FrictionWear(wear_per_hour=-1.0).factor(7200.0)
+    with pytest.raises(ValueError, match="wear_per_hour must be >= 0"):
+        FrictionWear(wear_per_hour=-1.0)
     with pytest.raises(ValueError, match="JointFriction or a PinJointFriction"):
         ArmParams(friction={"yaw": 0.4})
+    with pytest.raises(ValueError, match="must be a number"):
+        FrictionWear(run_in_factor=True)
+    with pytest.raises(ValueError, match="must be a number"):
+        JointFriction(coulomb_torque_nm="0.4")
+    # a pin turning in a bush is a hinge: on a slide joint mu r |F| would be a torque on a force joint
+    slide = mujoco.MjModel.from_xml_string(
+        "<mujoco><worldbody><body><joint name='s' type='slide'/><geom size='0.1' mass='1'/></body></worldbody></mujoco>")
+    with pytest.raises(ValueError, match="needs a hinge joint"):
+        JointFrictionApplier(slide, ["s"], [PinJointFriction(pin_radius_m=0.005)])
     with pytest.raises(ValueError, match="pass the joint's radius"):
         PinJointFriction().at_load(10.0)
     with pytest.raises(ValueError, match="joint_friction_model"):
@@ -354,3 +363,26 @@ def test_bad_uses_refused():
     with pytest.raises(ValueError, match="pin_radius_m"):
         JointFrictionApplier(box, ["j"], [PinJointFriction()])
     JointFrictionApplier(box, ["j"], [PinJointFriction(pin_radius_m=0.005)])  # explicit radius: fine
+
+
+def test_load_model_with_wear_pickles_exactly():
+    """Operating time and the wear factor travel with the pickle (the joints keep their age)."""
+    import pickle
+
+    import gymnasium as gym
+
+    import huminitive_env  # noqa: F401
+
+    env = gym.make("Huminitive-PickPlace-v0", joint_friction_model="load",
+                   friction_wear=FrictionWear(run_in_factor=2.0, wear_per_hour=0.5), operating_time_s=100.0).unwrapped
+    env.reset(seed=2)
+    acts = np.random.default_rng(1).uniform(-1, 1, (40, 5)).astype(np.float32)
+    for a in acts[:20]:
+        env.step(a)
+    twin = pickle.loads(pickle.dumps(env))
+    for a in acts[20:]:
+        o1, _, _, _, i1 = env.step(a)
+        o2, _, _, _, i2 = twin.step(a)
+        assert np.array_equal(o1, o2)
+        assert i1["operating_time"] == i2["operating_time"] and i1["friction_wear_factor"] == i2["friction_wear_factor"]
+    assert i1["operating_time"] == pytest.approx(100.0 + 40 * env.dt)

@@ -301,3 +301,37 @@ def test_baseline_turns_and_places(obj):
         env.close()
         assert info["is_success"], (obj, seed, info["turn_error"], info["placement_error"])
         assert abs(info["turn_error"]) < 0.1 and abs(info["target_turn"]) > 0.2
+
+
+def test_compiled_kernel_equals_python_path_with_rolling_fingertips():
+    from huminitive_env.fast_step import kernel_available
+
+    if not kernel_available():
+        pytest.skip("compiled kernel not built")
+    runs = []
+    for compiled in (True, False):
+        sim = PickPlaceSim(("tomato",), rolling_fingertips=True, compiled=compiled)
+        assert sim.compiled == compiled
+        sim.reset()
+        sim.place_object("tomato", XY, 0.3)
+        rng = np.random.default_rng(5)
+        traj = []
+        for _ in range(40):  # random targets, grip and roll rates: arm, fingers and roller servos all move
+            sim.q_target = sim.q_target + rng.uniform(-0.02, 0.02, 4)
+            sim.gripper.set_grip(sim.data, rng.uniform(-1, 3))
+            sim.gripper.set_roll_rate(sim.data, rng.uniform(-10, 10))
+            sim.step(10)
+            traj.append(np.concatenate([sim.data.qpos, sim.data.qvel, sim.data.ctrl]))
+        runs.append(np.array(traj))
+    assert np.array_equal(runs[0], runs[1])
+
+
+def test_cli_baseline_task_pick_rotate_place_json(capsys):
+    import json
+
+    from huminitive_env.cli import main
+
+    assert main(["baseline", "--task", "pick-rotate-place", "--object", "egg", "--episodes", "1", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["env_id"] == ENV_ID and out["episodes"] == 1
+    assert out["success_rate"] == 1.0 and out["turn_error_rad"] < 0.1

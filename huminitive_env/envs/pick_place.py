@@ -170,7 +170,7 @@ class PickPlaceEnv(MujocoEnv):
     | friction_wear | None | FrictionWear: the joints' Coulomb friction drifts with the operating time (run-in, linear wear per hour) |
     | operating_time_s | 0.0 | operating time the joints have already run at construction [s] |
     | arm_params | None | ArmParams (per-joint friction and PID gains); joints it leaves out get joint_friction and the paper's gains |
-    | identified_model | None | a model file written by `huminitive-id fit --out`: its joint friction, structural effects (payload, link mass, armature) and per-step effects (lag, delay, saturation, sensor offset, load-dependent and user effects) act in the simulation (huminitive_env.identified_physics); transmission effects (backlash, elasticity) are refused |
+    | identified_model | None | a model file written by `huminitive-id fit --out`: its joint friction, structural effects (payload, link mass, armature) and per-step effects (lag, delay, saturation, sensor offset, load-dependent and user effects) act in the simulation (huminitive_env.identified_physics) on the joints it names (any subset, any order; the others keep joint_friction); transmission effects (backlash, elasticity) and joint_friction_model="load" are refused with it |
     | fingers | None | three FingerParams (Ks, Rd, Rf, Mf, mu, m) |
     | object_params | None | ObjectParams by object name |
     | render_mode | None | "rgb_array" or "human" |
@@ -239,6 +239,10 @@ class PickPlaceEnv(MujocoEnv):
         if identified_model is not None:
             if arm_params is not None:
                 raise ValueError("give either arm_params or identified_model, not both")
+            if joint_friction_model != "constant":
+                raise ValueError("identified_model sets the friction of its joints itself: joint_friction_model="
+                                 f"{joint_friction_model!r} would be ignored there; add a load_friction effect to the "
+                                 "model file instead")
             identified = IdentifiedPhysics(identified_model, ARM_JOINT_NAMES)
             arm_params = identified.arm_params()
         # Joints that arm_params leaves out get joint_friction and the paper's PID gains.

@@ -164,7 +164,7 @@ def _evidence(e: Effect, b: Bundle, base_r, new_r, test, joints) -> dict:
     # where the removed error was (largest region by removed share)
     removed = br ** 2 - new_r[test] ** 2
     fm = failure_map(np.sqrt(np.maximum(removed, 0)), b.q[test], b.qd[test], b.qdd[test], b.u_smooth[test],
-                     b.t[test], joints, quantity="removed error", top=2,
+                     b.t[test], joints, quantity="removed error", top=2, units=b.ctx.position_units,
                      extra_regions=[(lab, m[test]) for lab, m in contact_phases(b)])
     where = {j: fm[j]["summary"] for j in joints if abs(corr[j]) > 0.3}
     return {"signature": type(e).signature, "correlation_with_residual": corr, "where_removed": where}
@@ -199,7 +199,19 @@ def diagnose(meas: Measurement, model: Model | None = None, *, candidates: Seque
                               max_nfev=max_nfev)
         except ValueError as exc:  # an effect that cannot be evaluated on this model
             continue
-        results.append(_candidate(fit, "add", b, base_r, train, test, w, joints, min_reduction, t0))
+        cand = _candidate(fit, "add", b, base_r, train, test, w, joints, min_reduction, t0)
+        # Joint selection: where the effect fitted on a joint makes that joint's held-out error worse
+        # (it fits training-block artifacts there), refit it on the joints it helps and keep the
+        # better of the two by held-out reduction.
+        helps = [j for j in eff.joints if cand.per_joint_reduction.get(j, 0.0) > 0.0]
+        if helps and len(helps) < len(eff.joints) and any(p.per_joint for p in cls.params):
+            sub = cls.on_model(b.ctx, helps)
+            fit2 = fit_effects(b, [sub], model.effects, fit_rows, w, order=list(model.effects) + [sub],
+                               max_nfev=max_nfev)
+            cand2 = _candidate(fit2, "add", b, base_r, train, test, w, joints, min_reduction, t0)
+            if cand2.heldout_error_reduction > cand.heldout_error_reduction:
+                cand = cand2
+        results.append(cand)
     if retune:
         for e in model.effects:
             if not e.params:
@@ -217,7 +229,8 @@ def diagnose(meas: Measurement, model: Model | None = None, *, candidates: Seque
     acc = [c for c in results if c.accepted]
     # structure of the starting model's residual
     fmap = failure_map(base_r[b.valid], b.q[b.valid], b.qd[b.valid], b.qdd[b.valid], b.u_smooth[b.valid],
-                       b.t[b.valid], joints, extra_regions=[(lab, m[b.valid]) for lab, m in contact_phases(b)])
+                       b.t[b.valid], joints, units=b.ctx.position_units,
+                       extra_regions=[(lab, m[b.valid]) for lab, m in contact_phases(b)])
     wh = whiteness(base_r[b.valid], step=b.decorrelation)
     st = structure(base_r, b.q, b.qd, b.qdd, b.u_smooth, b.t, joints, train, test)
     st_text = describe_structure(st, fmap)
@@ -258,10 +271,19 @@ def _rank(results: list[Candidate], tol: float = PARSIMONY_TOL) -> list[Candidat
         for i in range(len(out) - 1):
             a, b = out[i], out[i + 1]
             rem_a, rem_b = 1 - a.heldout_error_reduction, 1 - b.heldout_error_reduction
-            if b.n_params < a.n_params and b.accepted and rem_b <= rem_a * (1 + tol) + 1e-4:
+            if _n_on_joints(b) < _n_on_joints(a) and b.accepted and rem_b <= rem_a * (1 + tol) + 1e-4:
                 out[i], out[i + 1] = b, a
                 changed = True
     return out
+
+
+def _n_on_joints(c: Candidate) -> int:
+    """Parameters a candidate uses where it matters: shared ones plus those of its significant
+    joints (a retune of a four-joint effect that is off on one joint counts that joint only)."""
+    names = c.fitted.theta_names() if c.fitted is not None else []
+    if not names or not c.joints:
+        return c.n_params
+    return sum(1 for n in names if "[" not in n or n[n.index("[") + 1:-1] in c.joints)
 
 
 def _candidate(fit: FitResult, action, b, base_r, train, test, w, joints, min_reduction, t0) -> Candidate:

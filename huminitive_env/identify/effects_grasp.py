@@ -74,18 +74,19 @@ class ContactFriction(Effect):
 
     # --------------------------------------------------------------------- simulation
     def friction_bound(self, m, d, ctx, p):
-        key = id(m)
-        cache = self.__dict__.setdefault("_sim_index", {})
-        if key not in cache:
+        # Indices per compiled model, keyed by the model object itself (an id() could be reused by a
+        # new model after garbage collection); assigned, not mutated, so copies never share it.
+        cached = self.__dict__.get("_sim_index")
+        if cached is None or cached[0] is not m:
             import mujoco
 
             pads, on = self._acting(ctx)
             jid = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, j) for j in pads]
-            cache.clear()
             dadr = np.array([m.jnt_dofadr[i] for i in jid])
             tendon = np.array([joint_damping(m, i) for i in jid]) - m.dof_damping[dadr]  # the rig's damper tendons
-            cache[key] = (np.array([m.jnt_qposadr[i] for i in jid]), dadr, np.array(jid), ctx.joint_index(on), tendon)
-        qadr, dadr, jid, on_idx, tendon = cache[key]
+            cached = (m, (np.array([m.jnt_qposadr[i] for i in jid]), dadr, np.array(jid), ctx.joint_index(on), tendon))
+            self.__dict__["_sim_index"] = cached
+        qadr, dadr, jid, on_idx, tendon = cached[1]
         # dof_damping is re-set by the friction route each step (MJCF's + viscous effects, pad_viscoelastic's too)
         normal = (m.jnt_stiffness[jid] * (d.qpos[qadr] - m.qpos_spring[qadr])
                   + (m.dof_damping[dadr] + tendon) * d.qvel[dadr])

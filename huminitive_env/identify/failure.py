@@ -22,12 +22,15 @@ REVERSAL_WINDOW_S = 0.05
 TOP_FRACTION = 0.2
 
 
-def regions(q, qd, qdd, u, t, joint: int, n_bins: int = 5, n_segments: int = 6) -> list[tuple[str, np.ndarray]]:
-    """Boolean masks of the state regions of one joint (``(label, mask)``)."""
+def regions(q, qd, qdd, u, t, joint: int, n_bins: int = 5, n_segments: int = 6,
+            unit: str = "rad") -> list[tuple[str, np.ndarray]]:
+    """Boolean masks of the state regions of one joint (``(label, mask)``); ``unit`` is the joint's
+    position unit ("rad" for a hinge, "m" for a slide joint; its effort is then N m or N)."""
     j = joint
     out = []
+    effort = "N m" if unit == "rad" else "N"
     aqd = np.abs(qd[:, j])
-    out.append((f"|qd| < {REST_SPEED_RAD_S:g} rad/s", aqd < REST_SPEED_RAD_S))
+    out.append((f"|qd| < {REST_SPEED_RAD_S:g} {unit}/s", aqd < REST_SPEED_RAD_S))
     sgn = np.sign(qd[:, j])
     flips = np.flatnonzero(np.diff(sgn) != 0)
     dt = float(np.median(np.diff(t))) if len(t) > 1 else 1.0
@@ -37,19 +40,19 @@ def regions(q, qd, qdd, u, t, joint: int, n_bins: int = 5, n_segments: int = 6) 
         rev[max(0, f - w):f + w + 1] = True
     out.append((f"within {REVERSAL_WINDOW_S * 1000:g} ms of a velocity reversal", rev))
     thr = np.quantile(aqd, 1 - TOP_FRACTION)
-    out.append((f"high speed (|qd| > {thr:.3g} rad/s, top 20 %)", aqd > thr))
+    out.append((f"high speed (|qd| > {thr:.3g} {unit}/s, top 20 %)", aqd > thr))
     aqdd = np.abs(qdd[:, j])
     thr = np.quantile(aqdd, 1 - TOP_FRACTION)
-    out.append((f"high acceleration (|qdd| > {thr:.3g} rad/s^2, top 20 %)", aqdd > thr))
+    out.append((f"high acceleration (|qdd| > {thr:.3g} {unit}/s^2, top 20 %)", aqdd > thr))
     if u is not None:
         au = np.abs(u[:, j])
         thr = np.quantile(au, 1 - TOP_FRACTION)
-        out.append((f"high load (|tau| > {thr:.3g} N m, top 20 %)", au > thr))
+        out.append((f"high load (|tau| > {thr:.3g} {effort}, top 20 %)", au > thr))
     lo, hi = float(q[:, j].min()), float(q[:, j].max())
     edges = np.linspace(lo, hi, n_bins + 1)
     for a, b_ in zip(edges[:-1], edges[1:]):
         m = (q[:, j] >= a) & (q[:, j] <= b_)
-        out.append((f"position {a:.2f}..{b_:.2f} rad", m))
+        out.append((f"position {a:.3g}..{b_:.3g} {unit}", m))
     edges = np.linspace(t[0], t[-1], n_segments + 1)
     for a, b_ in zip(edges[:-1], edges[1:]):
         out.append((f"time {a:.1f}..{b_:.1f} s", (t >= a) & (t <= b_)))
@@ -62,11 +65,12 @@ def _at(label: str) -> str:
 
 
 def failure_map(residual, q, qd, qdd, u, t, joints, *, quantity: str = "torque error", top: int = 6,
-                extra_regions=None) -> dict:
+                extra_regions=None, units=None) -> dict:
     """Ranked error shares per joint. Returns ``{joint: {"rms", "regions": [...], "summary"}}``.
 
     ``extra_regions``: ``(label, mask)`` pairs over the same samples added to every joint's regions
     (the gripper contact phases of grasp data, :func:`huminitive_env.identify.grasp_rig.contact_phases`).
+    ``units``: each joint's position unit ("rad" or "m", default "rad"), for the region labels.
     """
     out = {}
     total_all = float(np.sum(residual ** 2)) or 1.0
@@ -74,7 +78,8 @@ def failure_map(residual, q, qd, qdd, u, t, joints, *, quantity: str = "torque e
         r2 = residual[:, j] ** 2
         tot = float(r2.sum())
         entries = []
-        for label, m in regions(q, qd, qdd, u, t, j) + list(extra_regions or []):
+        unit = units[j] if units is not None else "rad"
+        for label, m in regions(q, qd, qdd, u, t, j, unit=unit) + list(extra_regions or []):
             if not m.any():
                 continue
             share = float(r2[m].sum() / tot) if tot > 0 else 0.0

@@ -89,6 +89,9 @@ class ModelContext:
         self.torque_limit = np.array([m.actuator_ctrlrange[a, 1] if m.actuator_ctrllimited[a] else np.inf
                                       for a in self.actuators])
         self.gear = np.array([m.actuator_gear[a, 0] for a in self.actuators])
+        self.position_units = ["m" if int(m.jnt_type[i]) == int(mujoco.mjtJoint.mjJNT_SLIDE) else "rad"
+                               for i in self.jids]
+        """Each identified joint's position unit: "rad" (hinge) or "m" (slide; its effort is in N)."""
         self.mjcf_damping = m.dof_damping[self.dofs].copy()
         self.mjcf_frictionloss = m.dof_frictionloss[self.dofs].copy()
         self.joint_body = {j: m.body(int(m.jnt_bodyid[i])).name for j, i in zip(self.joints, self.jids)}

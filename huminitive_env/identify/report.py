@@ -99,16 +99,19 @@ def _residual_state(b, r, joints):
     nj = len(joints)
     v = b.valid
     fig, ax = plt.subplots(nj, 3, figsize=(11, 2.1 * nj), squeeze=False)
+    units = b.ctx.position_units
     for j, name in enumerate(joints):
         ax[j, 0].plot(b.t[v], r[v, j], lw=0.5)
-        ax[j, 0].set_ylabel(f"{name} [N m]")
+        ax[j, 0].set_ylabel(f"{name} [{'N m' if units[j] == 'rad' else 'N'}]")
+        ax[j, 1].set_xlabel(f"qd [{units[j]}/s]", fontsize=7)
+        ax[j, 2].set_xlabel(f"q [{units[j]}]", fontsize=7)
         ax[j, 1].scatter(b.qd[v, j], r[v, j], s=1, alpha=0.3)
         ax[j, 2].scatter(b.q[v, j], r[v, j], s=1, alpha=0.3)
         for a in ax[j]:
             a.grid(alpha=0.3)
-    ax[0, 0].set_title("torque residual vs time")
-    ax[0, 1].set_title("vs velocity qd [rad/s]")
-    ax[0, 2].set_title("vs position q [rad]")
+    ax[0, 0].set_title("torque (force) residual vs time")
+    ax[0, 1].set_title("vs velocity qd")
+    ax[0, 2].set_title("vs position q")
     return fig
 
 
