@@ -261,7 +261,8 @@ def diagnose(meas: Measurement, model: Model | None = None, *, candidates: Seque
 
 def _rank(results: list[Candidate], tol: float = PARSIMONY_TOL) -> list[Candidate]:
     """Sort by delta BIC; then a candidate with fewer parameters moves ahead of a better-scored
-    one when its held-out remaining error is within ``tol`` (relative) of it: nested effects
+    one when its held-out remaining error (on the joints the two act on) is within ``tol``
+    (relative) of it: nested effects
     (elasticity and backlash contain a rotor inertia, Stribeck nearly contains Coulomb) must not
     win on data the simpler effect explains."""
     out = sorted(results, key=lambda c: c.delta_bic)
@@ -270,20 +271,31 @@ def _rank(results: list[Candidate], tol: float = PARSIMONY_TOL) -> list[Candidat
         changed = False
         for i in range(len(out) - 1):
             a, b = out[i], out[i + 1]
-            rem_a, rem_b = 1 - a.heldout_error_reduction, 1 - b.heldout_error_reduction
-            if _n_on_joints(b) < _n_on_joints(a) and b.accepted and rem_b <= rem_a * (1 + tol) + 1e-4:
+            rem_a, rem_b = _remaining_on(a, b), _remaining_on(b, a)
+            js = set(a.joints) | set(b.joints)
+            if _n_on_joints(b, js) < _n_on_joints(a, js) and b.accepted and rem_b <= rem_a * (1 + tol) + 1e-4:
                 out[i], out[i + 1] = b, a
                 changed = True
     return out
 
 
-def _n_on_joints(c: Candidate) -> int:
-    """Parameters a candidate uses where it matters: shared ones plus those of its significant
-    joints (a retune of a four-joint effect that is off on one joint counts that joint only)."""
+def _remaining_on(c: Candidate, other: Candidate) -> float:
+    """Held-out remaining error of ``c`` (fraction) on the joints either candidate acts on, each
+    joint alike: pooled over all joints, joints neither touches would dilute a real difference."""
+    js = sorted(set(c.joints) | set(other.joints))
+    if not js:
+        return 1 - c.heldout_error_reduction
+    return float(np.mean([1 - c.per_joint_reduction.get(j, 0.0) for j in js]))
+
+
+def _n_on_joints(c: Candidate, joints) -> int:
+    """Parameters a candidate uses on ``joints`` (the two compared candidates' significant joints):
+    shared ones plus its per-joint ones there (a retune of a four-joint effect that is off on one
+    joint counts that joint only)."""
     names = c.fitted.theta_names() if c.fitted is not None else []
-    if not names or not c.joints:
+    if not names or not joints:
         return c.n_params
-    return sum(1 for n in names if "[" not in n or n[n.index("[") + 1:-1] in c.joints)
+    return sum(1 for n in names if "[" not in n or n[n.index("[") + 1:-1] in joints)
 
 
 def _candidate(fit: FitResult, action, b, base_r, train, test, w, joints, min_reduction, t0) -> Candidate:
