@@ -6,7 +6,8 @@ under 10 s, a full refit under 60 s, on this 2-core machine).
 
 Times (wall clock, one process):
 * ``make-data`` -- simulate truth = built-in arm + hidden coulomb + payload;
-* ``diagnose`` -- bundle (inverse dynamics + derivatives) and all 12 library candidates;
+* ``diagnose`` -- bundle (inverse dynamics + derivatives) and every library candidate (the grasp
+  ones are skipped on the arm);
 * ``refit`` -- the full refit: every parameter of the model rigid body + coulomb + payload
   fitted together (``refit_existing=True``);
 * ``closed-loop replay`` -- one simulation through the PID (the "compare" mode);
