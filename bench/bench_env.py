@@ -8,6 +8,8 @@ Prints (best of --repeats, all measured in this run):
   * the share of the env's wall time spent inside mj_step on the very same trajectory (the
     kernel times each mj_step call), i.e. env time / physics time without any replay bias;
   * the same env with the compiled kernel switched off (Python substeps), for reference;
+  * the env with an identified model of per-step effects (lag T = 20 ms + sensor offset 0.01 rad
+    on every joint; ``identified_model=``), compiled kernel vs Python substeps;
   * Gymnasium's Pusher-v5 (a 7-joint arm pushing an object, similar size) and its own
     raw-physics ratio.
 
@@ -17,6 +19,8 @@ Prints (best of --repeats, all measured in this run):
 from __future__ import annotations
 
 import argparse
+import os
+import tempfile
 import time
 
 import gymnasium as gym
@@ -88,6 +92,21 @@ def main() -> None:
     env_py.sim._kernel = None  # force the Python reference path
     r_py = _env_rate(env_py, max(args.steps // 4, 100), args.repeats)
     rows.append(("Huminitive-PickPlace-v0 (Python substeps)", r_py, r_raw, env_py.frame_skip))
+
+    with tempfile.TemporaryDirectory() as tmp:
+        from huminitive_env.identify.model import Model
+
+        path = os.path.join(tmp, "lag_offset.json")
+        Model().add("lag", time_constant_s=0.02).add("sensor_offset", offset_rad=0.01).save(path)
+        env_id = gym.make("Huminitive-PickPlace-v0", identified_model=path).unwrapped
+        env_id.reset(seed=0)  # its own raw rate: the model's joints are frictionless (no friction effect)
+        r_raw_id = _raw_rate(env_id.model, env_id.data, env_id.frame_skip, args.steps, args.repeats)
+        if env_id.sim.compiled:
+            rows.append(("Huminitive-PickPlace-v0, identified lag+offset (compiled kernel)",
+                         _env_rate(env_id, args.steps, args.repeats), r_raw_id, env_id.frame_skip))
+        env_id.sim._kernel = None
+        rows.append(("Huminitive-PickPlace-v0, identified lag+offset (Python substeps)",
+                     _env_rate(env_id, max(args.steps // 4, 100), args.repeats), r_raw_id, env_id.frame_skip))
 
     pusher = gym.make("Pusher-v5").unwrapped
     r_p = _env_rate(pusher, args.steps, args.repeats)

@@ -1,6 +1,7 @@
 """ctypes binding of the compiled substep kernel (``huminitive_env/_csrc/substep.c``).
 
-The kernel runs the per-physics-step work of :meth:`PickPlaceSim.substep` (PID, joint
+The kernel runs the per-physics-step work of :meth:`PickPlaceSim.substep` (PID, an identified
+model's sensor offsets and actuator chain, joint
 friction bound -- constant or load-dependent --, gripper contact laws, mj_step, damage monitor) in C, on the very arrays the
 Python objects own: the PID's state vectors, the model and data of the simulation. It is a
 speed path, not a second model: ``tests/test_fast_step.py`` holds it to the Python path.
@@ -19,8 +20,18 @@ import numpy as np
 
 __all__ = ["kernel_available", "SubstepKernel"]
 
-_MAXJ, _NPAD = 8, 3
+_MAXJ, _NPAD, _MAXFX = 8, 3, 8
 _dp = ctypes.POINTER(ctypes.c_double)
+_FX_KIND = {"sensor_offset": 1, "lag": 2, "saturation": 3, "delay": 4}
+
+
+class _HmFx(ctypes.Structure):
+    _fields_ = [
+        ("kind", ctypes.c_int), ("n", ctypes.c_int),
+        ("col", ctypes.c_int * _MAXJ), ("midx", ctypes.c_int * _MAXJ),
+        ("p", _dp), ("y", _dp),
+        ("nbuf", ctypes.c_int), ("mdel", ctypes.c_int), ("fdel", ctypes.c_double), ("kdel", ctypes.c_longlong),
+    ]
 
 
 class _HmKernel(ctypes.Structure):
@@ -41,6 +52,9 @@ class _HmKernel(ctypes.Structure):
         ("object_body", ctypes.c_int), ("object_geom", ctypes.c_int),
         ("work_j", ctypes.c_double), ("peak_force_n", ctypes.c_double), ("max_depth_m", ctypes.c_double),
         ("timing", ctypes.c_int), ("mjstep_s", ctypes.c_double),
+        ("use_fx", ctypes.c_int), ("n_sense", ctypes.c_int), ("n_act", ctypes.c_int),
+        ("sense", _HmFx * _MAXFX), ("actfx", _HmFx * _MAXFX),
+        ("nm", ctypes.c_int), ("mcol", ctypes.c_int * _MAXJ), ("cmd", _dp),
     ]
 
 
@@ -92,8 +106,9 @@ class SubstepKernel:
         arm: the :class:`~huminitive_env.arm.ArmSim` whose joints carry the friction.
         pid: the PID whose state vectors the kernel advances (None: torques come from ctrl).
 
-    Call :meth:`bind_gripper` to add the gripper laws and the damage monitor. Rebind after
-    changing parameters (the kernel copies gains and coefficients when bound).
+    Call :meth:`bind_gripper` to add the gripper laws and the damage monitor, and
+    :meth:`bind_identified` to add an identified model's sensor offsets and actuator chain. Rebind
+    after changing parameters (the kernel copies gains and coefficients when bound).
     """
 
     def __init__(self, arm, pid=None):
@@ -108,6 +123,11 @@ class SubstepKernel:
         self._gripper_keep: list[np.ndarray] = []
         self.arm, self.pid = arm, pid
         self._gripper_args = None
+        self._identified_args = None
+        self._fx_keep: list = []
+        self._fx_arrays: list = []  # (state dict, key, array the kernel points at)
+        self._fx_delays: list = []  # (index into act, state dict)
+        self._fx_states: list = []  # the identified model's state dicts when bound
         arm.kernels.add(self)
         self.bind()
 
@@ -151,6 +171,59 @@ class SubstepKernel:
             k.x, k.d, k.s_prev = _ptr(pid._x), _ptr(pid._d), _ptr(pid._s_prev)
         if self._gripper_args is not None:
             self.bind_gripper(*self._gripper_args)
+        if self._identified_args is not None:
+            self.bind_identified(*self._identified_args)
+
+    def bind_identified(self, identified, torque_command: np.ndarray) -> None:
+        """Add the per-step effects of an identified model
+        (:class:`~huminitive_env.identified_physics.IdentifiedPhysics`, bound and reset; its
+        :attr:`~huminitive_env.identified_physics.IdentifiedPhysics.kernel_runs_per_step` must
+        hold): its sensor offsets before the PID and its actuator chain after it. While no PID
+        target is given, the chain acts on ``torque_command`` [N m] (arm order, read at every
+        substep; the caller keeps it and updates it in place). The effects' state arrays are the
+        identified model's own, so both paths share one state."""
+        k = self._k
+        sensors, actuators = identified.kernel_plan()
+        if len(identified.joints) > _MAXJ or len(sensors) > _MAXFX or len(actuators) > _MAXFX:
+            raise ValueError(f"kernel supports at most {_MAXJ} joints and {_MAXFX} effects of each kind")
+        _ptr(torque_command)  # checks contiguous float64
+        self._identified_args = (identified, torque_command)
+        self._fx_keep, self._fx_arrays, self._fx_delays = [torque_command], [], []
+        self._fx_states = list(identified._act_states)
+        k.nm = len(identified.joints)
+        for i, c in enumerate(identified._cols):
+            k.mcol[i] = int(c)
+        for slot, plan in ((k.sense, sensors), (k.actfx, actuators)):
+            for f, d in enumerate(plan):
+                fx = slot[f]
+                fx.kind, fx.n = _FX_KIND[d["kind"]], len(d["cols"])
+                for i, (c, mi) in enumerate(zip(d["cols"], d["midx"])):
+                    fx.col[i], fx.midx[i] = int(c), int(mi)
+                if "p" in d:
+                    fx.p = _ptr(d["p"])
+                    self._fx_keep.append(d["p"])
+                st = d.get("state")
+                if d["kind"] == "lag":
+                    self._fx_arrays += [(st, "y", st["y"]), (st, "a", st["a"])]
+                    fx.y = _ptr(st["y"])
+                elif d["kind"] == "delay":
+                    buf = st["buf"]
+                    if buf.shape != (buf.shape[0], k.nm):
+                        raise ValueError("delay buffer must hold one row of the model's joints per step")
+                    self._fx_arrays.append((st, "buf", buf))
+                    fx.y = _ptr(buf)
+                    fx.nbuf, fx.mdel, fx.fdel = buf.shape[0], d["m"], d["f"]
+                    self._fx_delays.append((f, st))
+        k.n_sense, k.n_act = len(sensors), len(actuators)
+        k.cmd = _ptr(torque_command)
+        k.use_fx = 1
+
+    def _sync_identified(self) -> None:
+        """Rebind if the identified model's states were replaced (not updated in place)."""
+        states = self._identified_args[0]._act_states
+        if len(states) != len(self._fx_states) or any(a is not b for a, b in zip(states, self._fx_states)) \
+                or any(st.get(key) is not arr for st, key, arr in self._fx_arrays):
+            self.bind_identified(*self._identified_args)
 
     def bind_gripper(self, gripper, object_name: str, object_body: int, object_geom: int) -> None:
         """Add the gripper's eq. 6 and Rf laws for ``object_name`` and the damage monitor."""
@@ -194,7 +267,13 @@ class SubstepKernel:
         else:
             k.use_pid = 0
         k.work_j, k.peak_force_n, k.max_depth_m = work_j, peak_force_n, max_depth_m
+        if self._identified_args is not None:
+            self._sync_identified()
+            for f, st in self._fx_delays:
+                k.actfx[f].kdel = st["k"]
         rc = self._lib.hm_substeps(self.arm.model._address, self.arm.data._address, ctypes.byref(k), int(n))
+        for f, st in self._fx_delays:
+            st["k"] = int(k.actfx[f].kdel)
         if rc != 0:
             raise RuntimeError("compiled kernel refused to run (MuJoCo version mismatch)")
         return k.work_j, k.peak_force_n, k.max_depth_m

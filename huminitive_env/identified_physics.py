@@ -37,12 +37,18 @@ Transmission effects (backlash, elasticity) put a rotor joint between the motor 
 the environment's arm has no rotor, so a model file with them is refused with a clear error
 (remove the effect from the file, or simulate it with ``huminitive_env.identify.Plant``).
 
-Effects with per-step hooks run in the Python substep path (the compiled kernel knows only the
-built-in physics); friction and structural edits keep the compiled kernel.
+Friction and structural edits keep the compiled substep kernel. The common per-step effects
+(``sensor_offset``, ``lag``, ``saturation``, ``delay``) run in the compiled kernel too
+(:attr:`IdentifiedPhysics.kernel_runs_per_step`; the same floating-point operations in the same
+order as :meth:`~IdentifiedPhysics.sensed` / :meth:`~IdentifiedPhysics.actuate`, bit for bit);
+a model with any other per-step effect (``passive_torque``, ``friction_bound``, user effects)
+runs on the Python substep path.
 """
 
 from __future__ import annotations
 
+import copy
+import math
 from pathlib import Path
 from typing import Sequence
 
@@ -51,10 +57,13 @@ import numpy as np
 
 from huminitive_env.params import ArmParams
 
-__all__ = ["IdentifiedPhysics", "STEP_HOOKS"]
+__all__ = ["IdentifiedPhysics", "STEP_HOOKS", "KERNEL_EFFECTS"]
 
 STEP_HOOKS = ("sense", "actuator_step", "passive_torque", "friction_bound")
-"""Hooks that act every physics step (they need the Python substep path)."""
+"""Hooks that act every physics step."""
+
+KERNEL_EFFECTS = ("sensor_offset", "lag", "saturation", "delay")
+"""The library's per-step effects the compiled kernel also runs (exactly these classes, not subclasses)."""
 
 
 class IdentifiedPhysics:
@@ -95,8 +104,61 @@ class IdentifiedPhysics:
     # ------------------------------------------------------------------ build time
     @property
     def per_step(self) -> bool:
-        """True when some effect acts every physics step (Python substep path)."""
+        """True when some effect acts every physics step (see :attr:`kernel_runs_per_step`)."""
         return bool(self.sensors or self.actuators or self.passive or self.bounds)
+
+    @property
+    def kernel_runs_per_step(self) -> bool:
+        """True when the compiled kernel can run every per-step effect of the model: they are only
+        the library's ``sensor_offset``, ``lag``, ``saturation`` and ``delay`` (no passive torque,
+        friction bound or user hook), each on distinct joints."""
+        from huminitive_env.identify.effects import ActuatorLag, InputDelay, SensorOffset, TorqueSaturation
+
+        kinds = {SensorOffset, ActuatorLag, TorqueSaturation, InputDelay}
+        for e in self.effects:
+            if not any(e.has_hook(h) for h in STEP_HOOKS):
+                continue
+            if type(e) not in kinds or len(set(e.joints)) != len(e.joints):
+                return False
+            if any(e.has_hook(h) for h in ("passive_torque", "friction_bound")):
+                return False
+        return len(self.joints) <= 8 and len(self.sensors) <= 8 and len(self.actuators) <= 8
+
+    def kernel_plan(self) -> tuple[list[dict], list[dict]]:
+        """The per-step effects as the compiled kernel runs them (after :meth:`reset`):
+        ``(sensors, actuators)``, each a list in model order of dicts with ``kind``, ``cols`` (arm
+        columns of the effect's joints), ``midx`` (their index among the model's joints), ``p``
+        (offset [rad], lag alpha, or limit [N m]) and ``state`` (the effect's own state dict: the
+        kernel points at its arrays, which :meth:`reset` and :meth:`set_actuator_states` update in
+        place)."""
+        if not self.kernel_runs_per_step:
+            raise ValueError(f"{self.source}: effects {self.effect_names()} include per-step effects the compiled "
+                             "kernel does not run")
+        ctx = self.ctx
+
+        def base(e):
+            midx = np.asarray(e.idx(ctx), dtype=np.intp)
+            return {"kind": e.name, "cols": self._cols[midx], "midx": midx}
+
+        sensors = []
+        for e in self.sensors:
+            d = base(e)
+            d["p"] = np.array(np.broadcast_to(e.values["offset_rad"], (len(d["midx"]),)), dtype=float)
+            sensors.append(d)
+        actuators = []
+        for e, st in zip(self.actuators, self._act_states):
+            d = base(e)
+            d["state"] = st
+            if e.name == "lag":
+                d["p"] = st["a"]  # the state's own alpha array (per joint: time_constant_s is per joint)
+            elif e.name == "saturation":
+                d["p"] = np.array(np.broadcast_to(e.values["limit_nm"], (len(d["midx"]),)), dtype=float)
+            else:  # delay: the same step arithmetic as InputDelay.actuator_step
+                s = e.values["delay_s"] / ctx.dt
+                m = int(math.floor(s))
+                d["m"], d["f"] = m, s - m
+            actuators.append(d)
+        return sensors, actuators
 
     def effect_names(self) -> list[str]:
         return [e.name for e in self.effects]
@@ -134,7 +196,26 @@ class IdentifiedPhysics:
     def reset(self, u0: np.ndarray) -> None:
         """Actuator effects start as if the arm's command ``u0`` [N m] had been held (at rest)."""
         u = np.asarray(u0, float)[self._cols]
-        self._act_states = [e.actuator_init(self.ctx, e.values, u) for e in self.actuators]
+        self.set_actuator_states([e.actuator_init(self.ctx, e.values, u) for e in self.actuators])
+
+    def set_actuator_states(self, states: list) -> None:
+        """Set the actuator effects' states (as :attr:`_act_states` holds them; copied). Arrays of the
+        same shape are copied in place (the compiled kernel points at them); the rest is replaced."""
+        old = self._act_states
+        if len(old) != len(states):
+            self._act_states = copy.deepcopy(list(states))
+            return
+        for i, (o, n) in enumerate(zip(old, states)):
+            if isinstance(o, dict) and isinstance(n, dict) and set(o) == set(n):
+                for key, v in n.items():
+                    w = o[key]
+                    if isinstance(v, np.ndarray) and isinstance(w, np.ndarray) and v.shape == w.shape \
+                            and v.dtype == w.dtype:
+                        np.copyto(w, v)
+                    else:
+                        o[key] = copy.deepcopy(v)
+            else:
+                old[i] = copy.deepcopy(n)
 
     def sensed(self, q_true: np.ndarray) -> np.ndarray:
         """Joint positions [rad] the PID sees, in the arm's joint order (``q_true`` likewise)."""

@@ -55,8 +55,11 @@ class PickPlaceSim:
         identified: the effects of an identified model file
             (:class:`huminitive_env.identified_physics.IdentifiedPhysics`): structural edits on the
             scene, its joint friction (unless ``arm_params`` is given), and its per-step effects
-            (sensor, actuator, passive torque, state-dependent friction), which run on the Python
-            substep path (``compiled=True`` is then refused).
+            (sensor, actuator, passive torque, state-dependent friction). The compiled kernel runs
+            them when they are only sensor offset, lag, saturation and delay
+            (:attr:`~huminitive_env.identified_physics.IdentifiedPhysics.kernel_runs_per_step`);
+            any other per-step effect runs on the Python substep path (``compiled=True`` is then
+            refused).
     """
 
     def __init__(self, objects: Sequence[str] = ("egg",), arm_params: ArmParams | None = None,
@@ -100,10 +103,11 @@ class PickPlaceSim:
         if identified is not None:
             identified.bind(model, self.arm.dt)
             identified.reset(self._tau)
-            if identified.per_step:
+            if identified.per_step and not identified.kernel_runs_per_step:
                 if compiled:
-                    raise ValueError(f"the identified model's effects {identified.effect_names()} act every "
-                                     "physics step, which only the Python substep path does: use compiled=None/False")
+                    raise ValueError(f"the identified model's effects {identified.effect_names()} include per-step "
+                                     "effects only the Python substep path runs (the kernel runs sensor_offset, "
+                                     "lag, saturation and delay): use compiled=None/False")
                 compiled = False
         if compiled is None:
             compiled = kernel_available()
@@ -111,6 +115,8 @@ class PickPlaceSim:
             if not kernel_available():
                 raise RuntimeError(f"compiled kernel unavailable: {kernel_unavailable_reason()}")
             self._kernel = SubstepKernel(self.arm, self.pid)
+            if identified is not None and identified.per_step:
+                self._kernel.bind_identified(identified, self.torque_command)
             self._bind_kernel_gripper()
 
     def _bind_kernel_gripper(self) -> None:

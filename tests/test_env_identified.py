@@ -11,6 +11,7 @@ import pytest
 
 import huminitive_env  # noqa: F401
 from huminitive_env.arm import ARM_JOINT_NAMES
+from huminitive_env.fast_step import kernel_available, kernel_unavailable_reason
 from huminitive_env.identified_physics import IdentifiedPhysics
 from huminitive_env.identify.model import Model
 from huminitive_env.pickplace_sim import PickPlaceSim
@@ -48,7 +49,7 @@ def test_identified_lag_filters_the_command_like_a_first_order_system(tmp_path):
     tau_s = 0.05
     path = _save(tmp_path, Model().add("lag", joints=["elbow"], time_constant_s=tau_s))
     sim = PickPlaceSim(identified=IdentifiedPhysics(path, ARM_JOINT_NAMES))
-    assert not sim.compiled  # per-step actuator effect: Python substep path
+    assert sim.compiled == kernel_available()  # a lag runs in the compiled kernel (when built)
     sim.reset()
     sim.use_pid = False
     e = ARM_JOINT_NAMES.index("elbow")
@@ -58,7 +59,7 @@ def test_identified_lag_filters_the_command_like_a_first_order_system(tmp_path):
     applied = []
     for _ in range(3 * n):
         sim.set_torque_command(cmd)
-        sim.substep()
+        sim.step(1)
         applied.append(sim.data.ctrl[sim.arm.actuators[e]])
     t = sim.arm.dt * np.arange(1, 3 * n + 1)
     # continuous first-order response 2 (1 - exp(-t/T)); backward Euler at 2 ms is within 0.02 N m
@@ -136,6 +137,7 @@ def test_env_with_actuator_effects_pickles_exactly(tmp_path):
 
     path = _save(tmp_path, Model().add("lag", time_constant_s=0.05))
     env = gym.make("Huminitive-PickPlace-v0", identified_model=path).unwrapped
+    assert env.sim.compiled == kernel_available()
     env.reset(seed=1)
     rng = np.random.default_rng(0)
     acts = rng.uniform(-1, 1, (20, 5)).astype(np.float32)
@@ -172,3 +174,93 @@ def test_identified_model_refuses_the_load_friction_keyword(tmp_path):
     path = _save(tmp_path, Model().add("coulomb", torque_nm=0.3))
     with pytest.raises(ValueError, match="load_friction effect"):
         gym.make("Huminitive-PickPlace-v0", identified_model=path, joint_friction_model="load")
+
+
+# ---------------------------------------------------------------- per-step effects in the compiled kernel
+needs_kernel = pytest.mark.skipif(not kernel_available(), reason=f"kernel not built: {kernel_unavailable_reason()}")
+
+_KERNEL_MODELS = {
+    # offsets into the PID, then the chain lag -> saturation (saturation active: limits below the commands)
+    "offset_lag_saturation": lambda: Model().add("sensor_offset", offset_rad=[0.02, -0.03, 0.04, 0.01])
+    .add("lag", time_constant_s=[0.02, 0.01, 0.03, 0.005]).add("saturation", limit_nm=[3.0, 6.0, 1.5, 0.3]),
+    # reordered subset of joints, saturation before lag (chain order is the model's), fractional delay
+    "subset_saturation_lag_delay": lambda: Model(joints=["wrist", "elbow", "shoulder"])
+    .add("saturation", joints=["elbow", "wrist"], limit_nm=1.0)
+    .add("lag", joints=["wrist", "shoulder"], time_constant_s=0.02)
+    .add("delay", delay_s=0.005).add("sensor_offset", joints=["wrist"], offset_rad=0.1),
+}
+
+
+def _rollout(env, n_steps, seed=2):
+    obs, _ = env.reset(seed=seed)
+    rng = np.random.default_rng(seed)
+    rows = [np.concatenate([obs, env.data.qpos, env.data.ctrl])]
+    for _ in range(n_steps):
+        obs, _, term, trunc, _ = env.step(rng.uniform(-1, 1, 5).astype(np.float32))
+        rows.append(np.concatenate([obs, env.data.qpos, env.data.ctrl, [env.sim.work_j]]))
+        if term or trunc:
+            rows.append(np.concatenate([env.reset()[0], env.data.qpos, env.data.ctrl, [env.sim.work_j]]))
+    return rows
+
+
+@needs_kernel
+@pytest.mark.parametrize("control_mode", ["joint_delta", "torque"])
+@pytest.mark.parametrize("model", sorted(_KERNEL_MODELS))
+def test_kernel_runs_identified_effects_bit_identical_to_the_python_path(tmp_path, model, control_mode):
+    """The compiled kernel's sensor offset, lag, saturation and delay are the Python path's, bit for bit."""
+    path = _save(tmp_path, _KERNEL_MODELS[model]())
+    envs = [gym.make("Huminitive-PickPlace-v0", identified_model=path, control_mode=control_mode).unwrapped
+            for _ in range(2)]
+    assert envs[0].sim.compiled and envs[0].sim.identified.kernel_runs_per_step
+    envs[1].sim._kernel = None  # Python substeps (IdentifiedPhysics.sensed / .actuate)
+    runs = [_rollout(env, 300) for env in envs]
+    assert len(runs[0]) == len(runs[1])
+    for a, b in zip(*runs):
+        assert np.array_equal(a, b)
+    # the saturation acts: no joint torque beyond its limit L (a lag or delay after it only averages
+    # clipped values); where it ends the chain, random torque commands (up to the motor limit) reach L
+    sim = envs[0].sim
+    lo = len(envs[0]._obs_buf) + sim.model.nq
+    ctrl = np.array([r[lo:lo + sim.model.nu] for r in runs[0]])[:, sim.arm.actuators]
+    for e in sim.identified.effects:
+        if e.name == "saturation":
+            cols = [ARM_JOINT_NAMES.index(j) for j in e.joints]
+            peak = np.max(np.abs(ctrl[:, cols]), axis=0)
+            assert np.all(peak <= e.values["limit_nm"])
+            if control_mode == "torque" and e is sim.identified.actuators[-1]:
+                assert np.array_equal(peak, e.values["limit_nm"])
+    for env in envs:
+        env.close()
+
+
+@needs_kernel
+def test_env_with_kernel_effects_pickles_exactly_across_reset(tmp_path):
+    """The kernel's lag and delay states live in the identified model's arrays: pickling and reset
+    restore them in place, so the twin continues bit for bit."""
+    import pickle
+
+    path = _save(tmp_path, _KERNEL_MODELS["subset_saturation_lag_delay"]())
+    env = gym.make("Huminitive-PickPlace-v0", identified_model=path, control_mode="torque").unwrapped
+    assert env.sim.compiled
+    rng = np.random.default_rng(4)
+    acts = rng.uniform(-1, 1, (40, 5)).astype(np.float32)
+    env.reset(seed=1)
+    for a in acts[:10]:
+        env.step(a)
+    env.reset(seed=5)  # the states are re-initialised in place
+    for a in acts[10:20]:
+        env.step(a)
+    twin = pickle.loads(pickle.dumps(env))
+    assert twin.sim.compiled
+    for a in acts[20:]:
+        assert np.array_equal(env.step(a)[0], twin.step(a)[0])
+        assert np.array_equal(env.data.ctrl, twin.data.ctrl)
+
+
+def test_other_per_step_effects_keep_the_python_path(tmp_path):
+    path = _save(tmp_path, Model().add("lag", time_constant_s=0.02).add("load_friction", mu_r_m=0.01))
+    idp = IdentifiedPhysics(path, ARM_JOINT_NAMES)
+    assert idp.per_step and not idp.kernel_runs_per_step  # friction_bound: Python substeps only
+    assert not PickPlaceSim(identified=idp).compiled
+    with pytest.raises(ValueError, match="only the Python substep path"):
+        PickPlaceSim(identified=IdentifiedPhysics(path, ARM_JOINT_NAMES), compiled=True)

@@ -5,7 +5,11 @@
  * Per substep, in this order (the same order and equations as the Python reference path):
  *   1. PID of paper eq. 7 at the physics rate (huminitive_env.pid.PID with its default
  *      discretisation: forward-Euler integrator, backward-Euler derivative filter on the
- *      error, conditional-integration anti-windup, integral and output clamps);
+ *      error, conditional-integration anti-windup, integral and output clamps), on the joint
+ *      angles as an identified model's sensor offsets make the PID see them; then the command
+ *      (PID output, or the torque command) through the identified model's actuator chain (lag,
+ *      saturation, delay; in the model's effect order) into ctrl
+ *      (huminitive_env.identified_physics.IdentifiedPhysics.sensed / .actuate);
  *   2. joint dry-friction bound  tau_c + (tau_brk - tau_c) exp(-c_tr |qd|) [+ mu r |F_joint|]
  *      -> dof_frictionloss (the load term only when some joint is a pin joint: |F_joint| from
  *      mj_rnePostConstraint on the state the previous mj_step evaluated, a one-step lag);
@@ -28,6 +32,21 @@
 
 #define HM_MAXJ 8
 #define HM_NPAD 3
+#define HM_MAXFX 8
+
+/* One per-step effect of an identified model (huminitive_env.identify.effects), on n joints. */
+enum { HM_FX_OFFSET = 1, HM_FX_LAG = 2, HM_FX_SATURATION = 3, HM_FX_DELAY = 4 };
+typedef struct {
+  int kind;
+  int n;                /* joints the effect acts on */
+  int col[HM_MAXJ];     /* their arm columns (index into the arm's joint vectors) */
+  int midx[HM_MAXJ];    /* delay: their index among the model's joints (a buffer row's columns) */
+  const double* p;      /* offset: offset [rad]; lag: alpha = dt / (T + dt); saturation: limit [N m] */
+  double* y;            /* lag: filter state [N m] (n); delay: ring buffer (nbuf x nm) [N m] */
+  int nbuf, mdel;       /* delay: buffer rows, whole steps of the delay */
+  double fdel;          /* delay: fractional step of the delay */
+  long long kdel;       /* delay: step counter (the Python state's "k", synced around each run) */
+} HmFx;
 
 typedef struct {
   /* arm joints */
@@ -55,6 +74,15 @@ typedef struct {
   /* benchmark: when timing != 0, wall time spent inside mj_step is added to mjstep_s */
   int timing;
   double mjstep_s;
+  /* identified model (huminitive_env.identified_physics): sensor offsets before the PID, the
+   * actuator chain after it. use_fx = 0: none (torque mode then leaves ctrl as the caller set it);
+   * 1: the chain runs on the PID output, or on cmd while use_pid = 0, into ctrl. */
+  int use_fx;
+  int n_sense, n_act;
+  HmFx sense[HM_MAXFX], actfx[HM_MAXFX];
+  int nm;                 /* the model's joints */
+  int mcol[HM_MAXJ];      /* their arm columns */
+  const double* cmd;      /* torque command [N m] (arm order), used while use_pid = 0 */
 } HmKernel;
 
 static double hm_now(void) {
@@ -63,9 +91,16 @@ static double hm_now(void) {
   return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
 }
 
-static void hm_pid(const mjModel* m, mjData* d, HmKernel* k) {
+/* u: out, the PID's torque per arm joint [N m] */
+static void hm_pid(const mjData* d, HmKernel* k, double* u) {
+  double q[HM_MAXJ];
+  for (int j = 0; j < k->nj; j++) q[j] = d->qpos[k->qadr[j]];
+  for (int f = 0; f < k->n_sense; f++) { /* SensorOffset.sense: q[i] += o, effect by effect */
+    const HmFx* fx = k->sense + f;
+    for (int i = 0; i < fx->n; i++) q[fx->col[i]] = q[fx->col[i]] + fx->p[i];
+  }
   for (int j = 0; j < k->nj; j++) {
-    double e = k->target[j] - d->qpos[k->qadr[j]];
+    double e = k->target[j] - q[j];
     k->d[j] = k->a[j] * k->d[j] + k->b[j] * (e - k->s_prev[j]);
     k->s_prev[j] = e;
     double inc = k->ki_dt[j] * e;
@@ -77,7 +112,47 @@ static void hm_pid(const mjModel* m, mjData* d, HmKernel* k) {
     k->x[j] = x;
     if (v > k->umax[j]) v = k->umax[j];
     if (v < k->umin[j]) v = k->umin[j];
-    d->ctrl[k->act[j]] = v;
+    u[j] = v;
+  }
+}
+
+static long long hm_mod(long long a, long long n) {
+  long long r = a % n;
+  return r < 0 ? r + n : r; /* Python's % */
+}
+
+/* The actuator chain of IdentifiedPhysics.actuate, in place on u (arm order). */
+static void hm_actuate(HmKernel* k, double* u) {
+  for (int f = 0; f < k->n_act; f++) {
+    HmFx* fx = k->actfx + f;
+    if (fx->kind == HM_FX_LAG) { /* ActuatorLag: y += a (u - y); u = y */
+      for (int i = 0; i < fx->n; i++) {
+        int c = fx->col[i];
+        double y = fx->y[i] + fx->p[i] * (u[c] - fx->y[i]);
+        fx->y[i] = y;
+        u[c] = y;
+      }
+    } else if (fx->kind == HM_FX_SATURATION) { /* TorqueSaturation: np.clip(u, -L, L) */
+      for (int i = 0; i < fx->n; i++) {
+        int c = fx->col[i];
+        double v = u[c], lim = fx->p[i];
+        if (v < -lim) v = -lim;
+        if (v > lim) v = lim;
+        u[c] = v;
+      }
+    } else if (fx->kind == HM_FX_DELAY) { /* InputDelay: ring buffer of the model's joints */
+      long long kk = fx->kdel, n = fx->nbuf;
+      double* row = fx->y + k->nm * hm_mod(kk, n);
+      for (int i = 0; i < k->nm; i++) row[i] = u[k->mcol[i]];
+      const double* a = fx->y + k->nm * hm_mod(kk - fx->mdel, n);
+      const double* c = fx->y + k->nm * hm_mod(kk - fx->mdel - 1, n);
+      fx->kdel = kk + 1;
+      double g = 1.0 - fx->fdel;
+      for (int i = 0; i < fx->n; i++) {
+        int mi = fx->midx[i];
+        u[fx->col[i]] = g * a[mi] + fx->fdel * c[mi];
+      }
+    }
   }
 }
 
@@ -165,7 +240,16 @@ int hm_substeps(mjModel* m, mjData* d, HmKernel* k, int n) {
   if (mj_version() != mjVERSION_HEADER) return -1;
   double dt = m->opt.timestep;
   for (int s = 0; s < n; s++) {
-    if (k->use_pid) hm_pid(m, d, k);
+    if (k->use_pid || k->use_fx) {
+      double u[HM_MAXJ];
+      if (k->use_pid) {
+        hm_pid(d, k, u);
+      } else {
+        for (int j = 0; j < k->nj; j++) u[j] = k->cmd[j];
+      }
+      if (k->use_fx) hm_actuate(k, u);
+      for (int j = 0; j < k->nj; j++) d->ctrl[k->act[j]] = u[j];
+    }
     hm_friction(m, d, k);
     if (k->use_gripper) hm_gripper(m, d, k);
     double p = 0.0;

@@ -531,8 +531,8 @@ class PickPlaceEnv(MujocoEnv):
         sim.work_j = s["work"]
         sim.arm.operating_time_s = s.get("operating_time_s", sim.arm.operating_time_s)
         np.copyto(sim.torque_command, s["torque_command"])
-        if sim.identified is not None:
-            sim.identified._act_states = copy.deepcopy(s["identified"])
+        if sim.identified is not None:  # in place: the compiled kernel points at the actuator states' arrays
+            sim.identified.set_actuator_states(s["identified"])
         sim.arm.update_wear()
         np.copyto(sim.gripper.rf_applied, s["rf_applied"])  # in place: the kernel writes into it
         self._observe_now()
