@@ -80,3 +80,14 @@ def test_hidden_load_friction_found_refit_and_recovered():
     a = out.model.get("load_friction").values["mu_r_m"]
     b = truth.get("load_friction").values["mu_r_m"]
     np.testing.assert_allclose(a, b, rtol=MU_R_REL_TOL)
+
+
+def test_load_friction_refuses_slide_joints():
+    """mu r |F| is a torque: on the grasp rig's slide joints the effect is refused (diagnose skips it)."""
+    from huminitive_env.identify.effects_load import LoadFriction
+    from huminitive_env.identify.grasp_rig import grasp_rig_model
+
+    rig = grasp_rig_model("none")
+    assert LoadFriction.default_joints(rig.ctx) == []
+    with pytest.raises(ValueError, match="needs hinge joints"):
+        make_data("load_friction", seed=0, duration_s=1.0, nominal=rig)

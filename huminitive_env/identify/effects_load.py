@@ -88,10 +88,25 @@ class LoadFriction(Effect):
                     "friction coefficient times pin radius, mu r (paper: mu = 0.08-0.11)",
                     truth=(0.06, 0.12), scale="load"),)
 
+    @classmethod
+    def default_joints(cls, ctx) -> list[str]:
+        """The model's hinge joints (a pin turning in a bush; mu r |F| is a torque)."""
+        return [j for j, u in zip(ctx.joints, ctx.position_units) if u == "rad"]
+
+    def _check_hinges(self, ctx) -> None:
+        units = dict(zip(ctx.joints, ctx.position_units))
+        slides = [j for j in self.joints if units.get(j) != "rad"]
+        if not self.joints:
+            raise ValueError("load_friction needs hinge joints (a pin in a bush); the model has none")
+        if slides:
+            raise ValueError(f"load_friction needs hinge joints (a pin in a bush): {slides} are slide joints "
+                             "(use coulomb there)")
+
     def _model_joint_ids(self, m: mujoco.MjModel, ctx) -> np.ndarray:
         cached = self.__dict__.get("_jid_cache")
         if cached is not None and cached[0] is m:
             return cached[1]
+        self._check_hinges(ctx)
         ids = np.array([mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, j) for j in self.joints], dtype=np.intp)
         if np.any(ids < 0):
             raise ValueError(f"load_friction: joints {list(self.joints)} not all in the simulated model")
@@ -104,6 +119,7 @@ class LoadFriction(Effect):
         return out
 
     def dry_friction(self, b, p):
+        self._check_hinges(b.ctx)
         i = self.idx(b.ctx)
         F = _bundle_reaction(b)[:, i]
         moving, bound = np.zeros_like(b.qd), np.zeros_like(b.qd)
