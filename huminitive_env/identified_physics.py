@@ -76,7 +76,11 @@ class IdentifiedPhysics:
     """
 
     def __init__(self, source, arm_joints: Sequence[str]):
+        from huminitive_env.identify import effects as fx  # imported here: identify is heavy, needed only now
         from huminitive_env.identify.model import Model
+
+        self._fx = fx
+        """The identify library's hook chains (sensed_by, actuated_by, ...), shared with its Plant."""
 
         self.source = str(source) if not isinstance(source, Model) else "<Model>"
         self.model = Model.load(source) if not isinstance(source, Model) else source
@@ -221,9 +225,7 @@ class IdentifiedPhysics:
         """Joint positions [rad] the PID sees, in the arm's joint order (``q_true`` likewise)."""
         if not self.sensors:
             return q_true
-        q = q_true[self._cols]
-        for e in self.sensors:
-            q = e.sense(q, self.ctx, e.values)
+        q = self._fx.sensed_by(self.sensors, q_true[self._cols], self.ctx)
         out = np.array(q_true, dtype=float)
         out[self._cols] = q
         return out
@@ -232,9 +234,7 @@ class IdentifiedPhysics:
         """The torque [N m] that reaches the arm's joints for its commanded ``u`` (arm order)."""
         if not self.actuators:
             return u
-        a = u[self._cols]
-        for e, st in zip(self.actuators, self._act_states):
-            a = e.actuator_step(st, a, self.ctx, e.values)
+        a = self._fx.actuated_by(self.actuators, self._act_states, u[self._cols], self.ctx)
         out = np.array(u, dtype=float)
         out[self._cols] = a
         return out
@@ -245,13 +245,9 @@ class IdentifiedPhysics:
         Call after the joint friction applier wrote this step's bound (it adds to it).
         """
         if self.passive:
-            q, qd = data.qpos[self.qadr], data.qvel[self.dofs]
-            tot = np.zeros(len(self.joints))
-            for e in self.passive:
-                tot += e.passive_torque(q, qd, self.ctx, e.values)
-            data.qfrc_applied[self.dofs] = tot
-        for e in self.bounds:
-            model.dof_frictionloss[self.dofs] += e.friction_bound(model, data, self.ctx, e.values)
+            data.qfrc_applied[self.dofs] = self._fx.passive_torque_of(self.passive, data.qpos[self.qadr],
+                                                                      data.qvel[self.dofs], self.ctx)
+        self._fx.add_friction_bounds(self.bounds, model, data, self.ctx, self.dofs)
 
     def describe(self) -> str:
         return f"{Path(self.source).name if self.source != '<Model>' else self.source}: {self.model.describe()}"

@@ -322,6 +322,40 @@ class Effect:
         return out
 
 
+# ---------------------------------------------------------------------- per-step hook chains
+# One definition of how a model's effects combine at a simulation step, shared by the
+# identification plant (identify.sim.Plant) and the environment (identified_physics); the
+# compiled kernel mirrors sensed_by/actuated_by operation for operation.
+def sensed_by(effects: Sequence[Effect], q_true: np.ndarray, ctx) -> np.ndarray:
+    """The measured position: ``q_true`` through every effect's ``sense`` hook, in model order."""
+    q = q_true
+    for e in effects:
+        q = e.sense(q, ctx, e.values)
+    return q
+
+
+def actuated_by(effects: Sequence[Effect], states: Sequence, u: np.ndarray, ctx) -> np.ndarray:
+    """The applied torque: the command ``u`` through every ``actuator_step`` (with its state), in order."""
+    a = u
+    for e, st in zip(effects, states):
+        a = e.actuator_step(st, a, ctx, e.values)
+    return a
+
+
+def passive_torque_of(effects: Sequence[Effect], q: np.ndarray, qd: np.ndarray, ctx) -> np.ndarray:
+    """Sum of the effects' ``passive_torque`` on the model's joints [N m]."""
+    tot = np.zeros(ctx.n_joints)
+    for e in effects:
+        tot += e.passive_torque(q, qd, ctx, e.values)
+    return tot
+
+
+def add_friction_bounds(effects: Sequence[Effect], m, d, ctx, dofs) -> None:
+    """Add each effect's ``friction_bound`` to ``m.dof_frictionloss[dofs]`` (one effect at a time)."""
+    for e in effects:
+        m.dof_frictionloss[dofs] += e.friction_bound(m, d, ctx, e.values)
+
+
 EFFECTS: dict[str, type[Effect]] = {}
 """Registered effect classes by name (the library plus registered user effects)."""
 

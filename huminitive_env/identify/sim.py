@@ -29,6 +29,7 @@ import mujoco
 import numpy as np
 
 from huminitive_env.friction import JointFrictionApplier
+from huminitive_env.identify.effects import actuated_by, add_friction_bounds, passive_torque_of, sensed_by
 from huminitive_env.identify.model import Model
 from huminitive_env.params import PIDGains
 from huminitive_env.pid import PID
@@ -182,10 +183,7 @@ class Plant:
         mujoco.mj_forward(m, d)
 
     def _sense(self, q_true):
-        q = q_true
-        for e in self.sensor_effects:
-            q = e.sense(q, self.ctx, e.values)
-        return q
+        return sensed_by(self.sensor_effects, q_true, self.ctx)
 
     def holding_torque(self, q_meas0: np.ndarray) -> np.ndarray:
         """Joint torque that holds the model at rest at ``q_meas0`` (gravity, springs) [N m]."""
@@ -242,9 +240,7 @@ class Plant:
                 pid(q_ref[k], y, out=u)
             else:
                 u[:] = torque[k]
-            a = u.copy()
-            for e, st in zip(self.actuator_effects, states):
-                a = e.actuator_step(st, a, self.ctx, e.values)
+            a = actuated_by(self.actuator_effects, states, u.copy(), self.ctx)
             a = np.where(limited, np.clip(a, lo, hi), a)
             rec_qm[k] = y
             rec_ql[k] = d.qpos[self.link_q]
@@ -254,16 +250,12 @@ class Plant:
             d.ctrl[ctrl_idx] = a / self.gear
             if passive:
                 d.qfrc_applied[self.link_v] = 0.0
-                ql, vl = d.qpos[self.link_q], d.qvel[self.link_v]
-                tot = np.zeros(nj)
-                for e in passive:
-                    tot += e.passive_torque(ql, vl, self.ctx, e.values)
-                d.qfrc_applied[self.link_v] = tot
+                d.qfrc_applied[self.link_v] = passive_torque_of(passive, d.qpos[self.link_q],
+                                                                d.qvel[self.link_v], self.ctx)
             for _ in range(self.substeps):
                 if self._has_dry:
                     fr.update(d)
-                    for e in self.bound_effects:
-                        m.dof_frictionloss[self.link_v] += e.friction_bound(m, d, self.ctx, e.values)
+                    add_friction_bounds(self.bound_effects, m, d, self.ctx, self.link_v)
                 mujoco.mj_step(m, d)
             if not np.isfinite(d.qacc[0]) or abs(d.qvel[self.link_v]).max() > 1e3:
                 diverged = True
