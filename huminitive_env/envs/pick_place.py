@@ -286,6 +286,9 @@ class PickPlaceEnv(MujocoEnv):
         self._observe_now()
 
     # ------------------------------------------------------------------ MujocoEnv hooks
+    def _apply_extra_action(self, extra: np.ndarray) -> None:
+        """Entries of a subclass's action beyond this env's five (checked, clipped to [-1, 1]); a hook."""
+
     def _make_sim(self, objects, **kwargs) -> PickPlaceSim:
         """The physics core (a hook: subclasses build other gripper variants)."""
         return PickPlaceSim(objects, **kwargs)
@@ -335,11 +338,12 @@ class PickPlaceEnv(MujocoEnv):
 
     def step(self, action):
         a = np.array(action, dtype=np.float64)
-        if a.shape != (5,):
-            raise ValueError(f"action must have shape (5,), got {a.shape}")
+        if a.shape != self.action_space.shape:
+            raise ValueError(f"action must have shape {self.action_space.shape}, got {a.shape}")
         if not all(map(math.isfinite, a.tolist())):
             raise ValueError(f"action must be finite, got {action!r}")
         np.clip(a, -1.0, 1.0, out=a)
+        self._apply_extra_action(a[5:])
         sim, d = self.sim, self.data
         if self.control_mode == "joint_delta":
             q = sim.q_target + a[:4] * self.max_joint_delta

@@ -223,15 +223,9 @@ class PickRotatePlaceEnv(PickPlaceEnv):
         self._observe_now()
         return self._get_obs()
 
-    def step(self, action):
-        a = np.array(action, dtype=np.float64)
-        if a.shape != (6,):
-            raise ValueError(f"action must have shape (6,), got {a.shape}")
-        if not all(map(math.isfinite, a.tolist())):
-            raise ValueError(f"action must be finite, got {action!r}")
-        roll = min(max(a[5], -1.0), 1.0)
-        self.data.ctrl[self._grip.roll_actuators] = roll * self._roll_hi
-        return super().step(a[:5])
+    def _apply_extra_action(self, extra: np.ndarray) -> None:
+        """Action 5, the roller rate command (checked and clipped by PickPlaceEnv.step)."""
+        self.data.ctrl[self._grip.roll_actuators] = extra[0] * self._roll_hi
 
     # ------------------------------------------------------------------ task quantities
     def _update_turn(self) -> None:
