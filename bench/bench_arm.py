@@ -50,13 +50,16 @@ def main() -> None:
         d.ctrl[sim.actuators] = tau
         mujoco.mj_step(m, d, nstep=n)
 
-    def with_friction(n):
-        sim.reset()
-        sim.step(tau, n_substeps=n)
+    def stepping(arm: ArmSim):
+        """n physics steps of ``arm`` under the constant torque ``tau`` (its friction applied per step)."""
 
-    def with_friction_compiled(n):
-        sim_c.reset()
-        sim_c.step(tau, n_substeps=n)
+        def run(n):
+            arm.reset()
+            arm.step(tau, n_substeps=n)
+
+        return run
+
+    with_friction, with_friction_compiled = stepping(sim), stepping(sim_c)
 
     pid = PID([sim.params.pid_for(j) for j in sim.joint_names], dt=sim.dt, torque_limit_nm=sim.torque_limit_nm)
     q_ref = np.array([0.3, 1.2, -1.2, -1.4])
@@ -68,15 +71,8 @@ def main() -> None:
             sim.step(pid(q_ref, d.qpos[sim.qpos_adr]))
 
     load = ArmParams.uniform(ARM_JOINT_NAMES, PinJointFriction())
-    sim_l, sim_lc = ArmSim(params=load, compiled=False), ArmSim(params=load, compiled=True)
-
-    def with_load_friction(n):
-        sim_l.reset()
-        sim_l.step(tau, n_substeps=n)
-
-    def with_load_friction_compiled(n):
-        sim_lc.reset()
-        sim_lc.step(tau, n_substeps=n)
+    with_load_friction = stepping(ArmSim(params=load, compiled=False))
+    with_load_friction_compiled = stepping(ArmSim(params=load, compiled=True))
 
     r_raw = _rate(raw, args.steps, args.repeats)
     r_ld = _rate(with_load_friction, args.steps, args.repeats)

@@ -27,7 +27,6 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 try:
@@ -37,7 +36,7 @@ except ImportError:  # run from a checkout without installing
     os.environ["PYTHONPATH"] = os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")]))
 
 from huminitive_env.atomic import write_text_atomic  # noqa: E402
-from huminitive_env.evaluation import ENV_ID, run_episode, wilson_ci95  # noqa: E402
+from huminitive_env.evaluation import ENV_ID, run_episode, summarize  # noqa: E402
 from huminitive_env.params import FrictionWear  # noqa: E402
 
 OBJECTS = ("egg", "tomato")
@@ -72,14 +71,12 @@ def run_checkpoint(policy, env_kwargs: dict, hours: float, wear: FrictionWear, f
             rows.append(run_episode(env, policy, seed + i))
         factor1 = env.unwrapped.sim.arm.wear_factor
         env.close()
-    succ = [r for r in rows if r.success]
-    lo, hi = wilson_ci95(len(succ), len(rows))
+    s = summarize(rows)  # success (Wilson CI), means of cycle time and placement over successes
     return {
-        "hours": hours, "factor": factor0, "factor_end": factor1, "n": len(rows), "successes": len(succ),
-        "success_rate": len(succ) / len(rows), "success_ci95": (lo, hi),
-        "cycle_time_s": float(np.mean([r.cycle_time_s for r in succ])) if succ else math.nan,
-        "placement_error_m": float(np.mean([r.placement_error_m for r in succ])) if succ else math.nan,
-        "damaged": sum(r.broken or r.bruised for r in rows),
+        "hours": hours, "factor": factor0, "factor_end": factor1, "n": s["episodes"],
+        "successes": sum(r.success for r in rows), "success_rate": s["success_rate"],
+        "success_ci95": tuple(s["success_rate_ci95"]), "cycle_time_s": s["cycle_time_s"],
+        "placement_error_m": s["placement_error_m"], "damaged": sum(r.broken or r.bruised for r in rows),
     }
 
 
