@@ -37,7 +37,7 @@ ARM = ("yaw", "shoulder", "elbow", "wrist")
 GRIP = "gripper/"
 N_OBS = sum(n for _, n, _ in OBS_LAYOUT)
 INFO_FLAGS = ("is_success", "object_broken", "object_bruised")
-INFO_FLOATS = ("peak_contact_force", "placement_error", "cycle_time", "joint_energy")
+INFO_FLOATS = ("peak_contact_force", "placement_error", "cycle_time", "joint_energy", "potential")
 UNBOUNDED_OBS_NOTICES = (
     "A Box observation space minimum value is -infinity",
     "A Box observation space maximum value is infinity",
@@ -45,8 +45,13 @@ UNBOUNDED_OBS_NOTICES = (
 
 
 # ---------------------------------------------------------------------------------- helpers
-def make(**kwargs):
-    return gym.make(ENV_ID, **kwargs)
+def make(env_id=ENV_ID, **kwargs):
+    return gym.make(env_id, **kwargs)
+
+
+def obs_equal(a, b) -> bool:
+    """Observations equal bit for bit."""
+    return np.array_equal(a, b)
 
 
 def mj_warnings(env) -> dict[str, int]:
@@ -103,7 +108,7 @@ def rollout(env, seed: int, n_steps: int, actions=None, policy_factory=None, res
 def assert_records_identical(ra, rb):
     assert len(ra) == len(rb)
     for k, (a, b) in enumerate(zip(ra, rb)):
-        assert np.array_equal(a[2], b[2]), f"observation differs at record {k}"
+        assert obs_equal(a[2], b[2]), f"observation differs at record {k}"
         assert a[3] == b[3] and a[4] == b[4] and a[5] == b[5], f"reward/flags differ at record {k}"
         assert a[6].keys() == b[6].keys()
         for key in a[6]:
@@ -444,9 +449,41 @@ def _check_info_types(info):
     assert info["object"] in OBJECTS
 
 
-def check_reward_contract(records, reward_mode, dt):
+def rest_heights() -> dict[str, float]:
+    """Resting height of each object's centre [m], read from the compiled model by name."""
+    env = make(object="random")
+    try:
+        m = env.unwrapped.model
+        return {o: float(m.qpos0[m.joint(f"{o}/object").qposadr[0] + 2]) for o in OBJECTS}
+    finally:
+        env.close()
+
+
+REST_Z = rest_heights()
+
+
+def doc_potentials(obs, info) -> dict[str, float]:
+    """The stage potentials as the docstring's reward table defines them, from the observation."""
+    c = lambda x: 0.05 / (0.05 + x)  # noqa: E731
+    h = float(obs[29]) - REST_Z[info["object"]]
+    e = math.hypot(float(obs[43]), float(obs[44]))
+    d = float(np.linalg.norm(obs[49:52].astype(np.float64)))
+    grasped = int(np.count_nonzero(obs[24:27] > 0.1)) >= 2 and h > 0.002
+    intact = not (info["object_broken"] or info["object_bruised"])
+    placed = e < 0.02 and abs(h) < 0.005 and intact
+    held = grasped or placed
+    return {"reach": 1.0 if held else c(d), "grasp": 0.5 if held else 0.0,
+            "lift": min(max(h / 0.05, 0.0), 1.0) * (1.0 - c(e)) if grasped and not placed else 0.0,
+            "transport": 2.0 * c(e) if held else 0.0, "place": 1.5 if placed else 0.0}
+
+
+STAGES = ("reach", "grasp", "lift", "transport", "place")
+
+
+def check_reward_contract(records, reward_mode, dt, gamma=0.99):
     """Every documented property of the reward terms and the info entries over a rollout."""
     prev = None
+    prev_obs = None
     n_steps = 0
     for obs_before, a, obs, r, te, tr, info in records:
         assert {k for k in info if k.startswith("reward_")} == {f"reward_{t}" for t in REWARD_TERMS}
@@ -454,7 +491,8 @@ def check_reward_contract(records, reward_mode, dt):
         if isinstance(obs_before, str):  # a reset record
             assert info["cycle_time"] == 0.0 and info["joint_energy"] == 0.0
             assert all(info[f"reward_{t}"] == 0.0 for t in REWARD_TERMS)
-            prev = info
+            assert info["potential"] == pytest.approx(sum(doc_potentials(obs, info).values()), abs=1e-5)
+            prev, prev_obs = info, obs
             continue
         n_steps += 1
         terms = {t: info[f"reward_{t}"] for t in REWARD_TERMS}
@@ -473,32 +511,26 @@ def check_reward_contract(records, reward_mode, dt):
             assert not info["object_broken"]
         assert te == (info["is_success"] or damaged), "terminated exactly on success or damage"
         new_damage = damaged and not (prev["object_broken"] or prev["object_bruised"])
+        # the potential of the new state: the table's, 0 once terminated
+        phi = {k: 0.0 for k in STAGES} if te else doc_potentials(obs, info)
+        assert info["potential"] == pytest.approx(sum(phi.values()), abs=1e-5)
         if reward_mode == "sparse":
             assert terms["success"] == (1.0 if info["is_success"] else 0.0)
             assert terms["damage"] == (-1.0 if new_damage else 0.0)
             assert all(v == 0.0 for t, v in terms.items() if t not in ("success", "damage"))
         else:
-            grasped = terms["grasp"] == 0.5
-            assert terms["grasp"] in (0.0, 0.5)
-            d_tool = float(np.linalg.norm(obs[49:52]))
-            if grasped:  # h > 2 mm when grasped, so lift = min(h / 0.05, 1) > 0.04
-                assert terms["reach"] == 1.0
-                assert 0.04 <= terms["lift"] <= 1.0
-            else:
-                assert terms["reach"] == pytest.approx(1.0 - math.tanh(10.0 * d_tool), abs=1e-5)
-                assert terms["lift"] == 0.0 and terms["transport"] == 0.0
-            if terms["transport"]:
-                assert terms["transport"] == pytest.approx(2 * (1 - math.tanh(5 * info["placement_error"])))
-            assert terms["place"] in (0.0, 3.0)
-            if terms["place"]:
-                assert info["placement_error"] < 0.02 and not damaged
-            assert terms["success"] == (10.0 if info["is_success"] else 0.0)
-            assert terms["damage"] == (-10.0 if new_damage else 0.0)
+            phi0 = doc_potentials(prev_obs, prev)
+            for k in STAGES:  # shaping: gamma Phi(s') - Phi(s)
+                assert terms[k] == pytest.approx(gamma * phi[k] - phi0[k], abs=1e-5), (k, terms[k], phi[k], phi0[k])
+            shaped = sum(terms[k] for k in STAGES)
+            assert shaped == pytest.approx(gamma * info["potential"] - prev["potential"], abs=1e-12)
+            assert terms["success"] == (50.0 if info["is_success"] else 0.0)
+            assert terms["damage"] == (-100.0 if new_damage else 0.0)
             pad_max = float(np.max(obs[24:27]))
             assert terms["force"] == pytest.approx(-0.1 * max(0.0, pad_max - 3.0), abs=1e-5)
             step_work = info["joint_energy"] - prev["joint_energy"]
             assert terms["energy"] == pytest.approx(-0.01 * step_work, abs=1e-12, rel=1e-9)
-        prev = info
+        prev, prev_obs = info, obs
     return n_steps
 
 
@@ -531,10 +563,10 @@ def test_reward_terms_random_actions(obj, reward):
 def test_reward_terms_pid_baseline(baseline_episodes):
     for (obj, rw, seed), (records, dt) in baseline_episodes.items():
         assert check_reward_contract(records, rw, dt) > 100, (obj, rw, seed)
-    # the dense shaping is exercised: grasp, lift, transport, place and success all fired
-    fired = {t for (o, rw, s), (records, _) in baseline_episodes.items() if rw == "dense"
-             for rec in records for t in REWARD_TERMS if rec[6][f"reward_{t}"] != 0.0}
-    assert {"reach", "grasp", "lift", "transport", "place", "success", "energy"} <= fired
+    # the dense shaping is exercised: every stage's potential rose at some step, and success fired
+    rose = {t for (o, rw, s), (records, _) in baseline_episodes.items() if rw == "dense"
+            for rec in records for t in REWARD_TERMS if rec[6][f"reward_{t}"] > 0.0}
+    assert {"reach", "grasp", "lift", "transport", "place", "success"} <= rose
 
 
 def _squeeze(obj, seed=0, steps=250):
@@ -565,10 +597,10 @@ def _squeeze(obj, seed=0, steps=250):
 
 
 def test_full_grip_bruises_tomato():
-    """5 N per finger indents the tomato past 3 mm: bruised, damage -10 on that step, terminated."""
+    """5 N per finger indents the tomato past 3 mm: bruised, damage -100 on that step, terminated."""
     te, obs, info, prev_info, _ = _squeeze("tomato")
     assert te and info["object_bruised"] and not info["object_broken"] and not info["is_success"]
-    assert info["reward_damage"] == -10.0 and prev_info["reward_damage"] == 0.0
+    assert info["reward_damage"] == -100.0 and prev_info["reward_damage"] == 0.0
 
 
 def test_full_grip_does_not_crack_egg():
@@ -600,11 +632,14 @@ def test_cycle_time_and_truncation():
 
 
 # ------------------------------------------------------------------------ 4. env checkers
-@pytest.mark.parametrize("kwargs", [dict(), dict(object="random", reward="sparse"),
-                                    dict(object="tomato", control_mode="torque")])
-def test_gymnasium_env_checker(kwargs):
+@pytest.mark.parametrize("env_id, kwargs", [
+    (ENV_ID, dict()), (ENV_ID, dict(object="random", reward="sparse")),
+    (ENV_ID, dict(object="tomato", control_mode="torque")),
+    # load-dependent friction: the joints' friction bound is reset with the episode (it was not)
+    (ENV_ID, dict(joint_friction_model="load"))])
+def test_gymnasium_env_checker(env_id, kwargs):
     from gymnasium.utils.env_checker import check_env
-    env = make(**kwargs)
+    env = make(env_id, **kwargs)
     try:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
@@ -616,10 +651,11 @@ def test_gymnasium_env_checker(kwargs):
         env.close()
 
 
-@pytest.mark.parametrize("kwargs", [dict(), dict(object="random", control_mode="torque")])
-def test_sb3_env_checker(kwargs):
+@pytest.mark.parametrize("env_id, kwargs", [(ENV_ID, dict()), (ENV_ID, dict(object="random", control_mode="torque")),
+                                            (ENV_ID, dict(joint_friction_model="load"))])
+def test_sb3_env_checker(env_id, kwargs):
     from stable_baselines3.common.env_checker import check_env
-    env = make(**kwargs)
+    env = make(env_id, **kwargs)
     try:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
@@ -642,10 +678,11 @@ def test_make_reset_step_emit_no_warnings():
 
 
 # -------------------------------------------------------------------------- 5. determinism
-@pytest.mark.parametrize("kwargs", [dict(object="random"), dict(object="tomato", control_mode="torque")])
-def test_same_seed_same_actions_bit_identical(kwargs):
+@pytest.mark.parametrize("env_id, kwargs", [
+    (ENV_ID, dict(object="random")), (ENV_ID, dict(object="tomato", control_mode="torque"))])
+def test_same_seed_same_actions_bit_identical(env_id, kwargs):
     acts = random_actions(7, 250)
-    env_a, env_b = make(**kwargs), make(**kwargs)
+    env_a, env_b = make(env_id, **kwargs), make(env_id, **kwargs)
     try:
         ra = rollout(env_a, 7, 250, actions=acts)
         rb = rollout(env_b, 7, 250, actions=acts)
@@ -741,17 +778,29 @@ def _continue(env, policy, obs, n):
     return out
 
 
+def _arrays(obs) -> list[np.ndarray]:
+    return [np.asarray(v, dtype=np.float64) for v in obs.values()] if isinstance(obs, dict) else [
+        np.asarray(obs, dtype=np.float64)]
+
+
 def _max_diff(ca, cb):
     diff = 0.0
     for (oa, ra, *_), (ob, rb, *_) in zip(ca, cb):
-        diff = max(diff, float(np.max(np.abs(oa.astype(np.float64) - ob))), abs(ra - rb))
+        for xa, xb in zip(_arrays(oa), _arrays(ob)):
+            diff = max(diff, float(np.max(np.abs(xa - xb))))
+        diff = max(diff, abs(ra - rb))
     return diff
 
 
-@pytest.mark.parametrize("wrapped", [True, False])
-def test_pickle_mid_episode(wrapped):
+def _pads(obs) -> np.ndarray:
+    """Pad normal forces [N] of either env's observation."""
+    return (obs["observation"] if isinstance(obs, dict) else obs)[24:27]
+
+
+@pytest.mark.parametrize("env_id, wrapped", [(ENV_ID, True), (ENV_ID, False)])
+def test_pickle_mid_episode(env_id, wrapped):
     """A mid-episode clone (in contact, lifting) has the same state and keeps stepping."""
-    env = make(object="tomato")
+    env = make(env_id, object="tomato")
     try:
         policy = PIDBaselinePolicy()
         obs = _advance(env, 3, 150, policy)
@@ -766,12 +815,12 @@ def test_pickle_mid_episode(wrapped):
         assert cu.np_random.bit_generator.state == u.np_random.bit_generator.state
         assert vars(cu.sim.state) == vars(u.sim.state)
         c_obs = cu._get_obs()
-        np.testing.assert_array_equal(c_obs, obs)  # pad forces included: the whole MjData is restored
+        assert obs_equal(c_obs, obs)  # pad forces included: the whole MjData is restored
         # the clone keeps stepping, with finite results, and behaves like a fresh env after reset
         pol_c = copy.deepcopy(policy)
         for obs_c, r, te, tr, info in _continue(clone, pol_c, c_obs, 100):
-            assert np.all(np.isfinite(obs_c)) and math.isfinite(r)
-        fresh = make(object="tomato")
+            assert all(np.all(np.isfinite(x)) for x in _arrays(obs_c)) and math.isfinite(r)
+        fresh = make(env_id, object="tomato")
         try:
             acts = random_actions(1, 30)
             assert_records_identical(rollout(clone, 8, 30, actions=acts), rollout(fresh, 8, 30, actions=acts))
@@ -810,18 +859,22 @@ def test_pickle_continuation_before_contact_is_bit_identical():
         env.close()
 
 
-def test_pickle_continuation_in_contact_is_bit_identical():
+@pytest.mark.parametrize("env_id", [ENV_ID])
+def test_pickle_continuation_in_contact_is_bit_identical(env_id):
     """Pickled in contact, mid-grasp: the clone continues bit for bit (MjData, PID state, the Rf
-    forces in xfrc_applied and the RNG are all restored)."""
-    env = make(object="egg")
+    forces in xfrc_applied and the RNG are all restored), through the placing and success."""
+    env = make(env_id, object="egg")
     try:
         policy = PIDBaselinePolicy()
         obs = _advance(env, 3, 150, policy)
         clone = pickle.loads(pickle.dumps(env.unwrapped))
-        ca = _continue(env.unwrapped, copy.deepcopy(policy), obs, 150)
-        cb = _continue(clone, copy.deepcopy(policy), clone._get_obs(), 150)
-        assert np.any(obs[24:27] > 0.1), "pickled in contact"
+        ca = _continue(env.unwrapped, copy.deepcopy(policy), obs, 400)
+        cb = _continue(clone, copy.deepcopy(policy), clone._get_obs(), 400)
+        assert np.any(_pads(obs) > 0.1), "pickled in contact"
+        assert len(ca) == len(cb) and ca[-1][2] and ca[-1][4]["is_success"], "the continuation succeeds"
         assert _max_diff(ca, cb) == 0.0
+        for (*_, ia), (*_, ib) in zip(ca, cb):  # the reward's bookkeeping (potentials, goal inputs) too
+            assert ia.keys() == ib.keys() and all(np.array_equal(ia[k], ib[k]) for k in ia)
     finally:
         env.close()
 

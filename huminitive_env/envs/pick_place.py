@@ -3,12 +3,16 @@
 from __future__ import annotations
 
 import copy
+import functools
 import math
+import os
+import subprocess
+import sys
 from typing import Any, Mapping, Sequence
 
 import mujoco
 import numpy as np
-from gymnasium import spaces
+from gymnasium import error, spaces
 from gymnasium.envs.mujoco import MujocoEnv
 
 from huminitive_env.arm import ARM_JOINT_NAMES
@@ -23,6 +27,13 @@ from huminitive_env.params import (
     ObjectParams,
     PIDGains,
     PinJointFriction,
+)
+from huminitive_env.envs import shaping
+from huminitive_env.envs.shaping import (  # noqa: F401  (re-exported: the task's thresholds)
+    RELEASED_FORCE_N,
+    REST_SPEED_M_S,
+    SAFE_PAD_FORCE_N,
+    SUCCESS_RADIUS_M,
 )
 from huminitive_env.identified_physics import IdentifiedPhysics
 from huminitive_env.pickplace_sim import PickPlaceSim
@@ -57,11 +68,68 @@ REWARD_TERMS = ("reach", "grasp", "lift", "transport", "place", "success", "forc
 
 GRASP_FORCE_N = 0.1
 """A pad counts as touching the object above this normal force [N]."""
-SAFE_PAD_FORCE_N = 3.0
-"""Pad forces above this are penalised by the force term [N]."""
-SUCCESS_RADIUS_M = 0.02
-REST_SPEED_M_S = 0.01
-RELEASED_FORCE_N = 0.01
+GRASP_HEIGHT_M = 0.002
+"""Grasped: the object more than this above its resting height [m] (and two pads pressing)."""
+
+
+def human_render_unavailable() -> str | None:
+    """Why ``render_mode="human"`` cannot open a window here, or None if it can.
+
+    On Linux without ``DISPLAY`` or ``WAYLAND_DISPLAY`` there is no display; otherwise a child
+    interpreter opens a hidden GLFW window with a MuJoCo render context, as Gymnasium's viewer
+    does (GLFW aborts the process instead of raising when that fails, so it is tried apart).
+    The answer is cached per process.
+    """
+    return _display_missing() or _probe_glfw_window()
+
+
+def _display_missing() -> str | None:
+    """The cheap half of :func:`human_render_unavailable`: no display variable on Linux."""
+    if sys.platform.startswith("linux") and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        return "no display: neither DISPLAY nor WAYLAND_DISPLAY is set"
+    return None
+
+
+_GLFW_PROBE = """
+import sys, glfw, mujoco
+if not glfw.init():
+    sys.exit("glfw.init() failed")
+glfw.window_hint(glfw.VISIBLE, 0)
+w = glfw.create_window(32, 32, "probe", None, None)
+if not w:
+    sys.exit("glfw.create_window() failed")
+glfw.make_context_current(w)
+mujoco.MjrContext(mujoco.MjModel.from_xml_string("<mujoco/>"), mujoco.mjtFontScale.mjFONTSCALE_150)
+glfw.terminate()
+"""
+
+
+@functools.cache
+def _probe_glfw_window() -> str | None:
+    try:
+        proc = subprocess.run([sys.executable, "-c", _GLFW_PROBE], capture_output=True, text=True, timeout=60)
+    except (OSError, subprocess.TimeoutExpired) as exc:
+        return f"the window probe did not run: {exc}"
+    if proc.returncode == 0:
+        return None
+    how = f"signal {-proc.returncode}" if proc.returncode < 0 else f"exit code {proc.returncode}"
+    tail = " | ".join(line.strip() for line in proc.stderr.strip().splitlines()[-3:])
+    return f"opening a GLFW window failed ({how}): {tail}"
+
+
+def _checked_object_params(object_params) -> dict[str, ObjectParams]:
+    """``object_params`` over the defaults (:data:`~huminitive_env.params.OBJECTS`), checked."""
+    if object_params is None:
+        return dict(OBJECTS)
+    if not isinstance(object_params, Mapping):
+        raise ValueError(f"object_params must map object names to ObjectParams, got {type(object_params).__name__}")
+    unknown = sorted(set(object_params) - set(OBJECTS), key=str)
+    if unknown:
+        raise ValueError(f"object_params names unknown objects {unknown}; the objects are {sorted(OBJECTS)}")
+    for name, op in object_params.items():
+        if not isinstance(op, ObjectParams):
+            raise ValueError(f"object_params[{name!r}] must be an ObjectParams, got {type(op).__name__}")
+    return {**OBJECTS, **object_params}
 
 
 class PickPlaceEnv(MujocoEnv):
@@ -116,22 +184,35 @@ class PickPlaceEnv(MujocoEnv):
     ## Rewards
 
     Each term is reported in `info` as `reward_<term>`; they sum to the reward. Dense
-    (`reward="dense"`, default), with d the tool-object distance [m], h the object's height
-    above its resting height [m], e the object-target horizontal distance [m], "grasped" =
-    at least two pads pressing with more than 0.1 N and the object more than 2 mm above its
-    resting height:
+    (`reward="dense"`, default) is the task's reward plus potential-based shaping over its stages
+    (Ng, Harada and Russell 1999; `huminitive_env.envs.shaping`): each stage term is
+    gamma Phi(s') - Phi(s) of its potential Phi [-], with Phi = 0 once the episode terminates
+    (success or damage), so it pays progress, not time spent in a stage, and leaves the optimal
+    policy of the discounted task unchanged. d is the tool-object distance [m], e the
+    object-target horizontal distance [m], h the object's height above its resting height [m],
+    c(x) = 0.05 / (0.05 + x) with x in m, "grasped" = at least two pads pressing with more than
+    0.1 N and the object more than 2 mm above its resting height, "placed" = the object down on
+    the target (e < 0.02 m, abs(h) < 5 mm), intact, held or not, "held" = grasped or placed:
 
     | term | value per step |
     |---|---|
-    | reach | 1 if grasped, else 1 - tanh(10 d) |
-    | grasp | 0.5 if grasped |
-    | lift | grasped * min(h / 0.05, 1) |
-    | transport | 2 (1 - tanh(5 e)) if grasped and h > 0.02 |
-    | place | 3 if e < 0.02 and the object rests on the floor, intact |
-    | success | 10 on the step the task succeeds |
+    | reach | shaping of Phi = 1 if held, else c(d) |
+    | grasp | shaping of Phi = 0.5 if held |
+    | lift | shaping of Phi = clip(h / 0.05, 0, 1) (1 - c(e)) if grasped and not placed |
+    | transport | shaping of Phi = 2 c(e) if held |
+    | place | shaping of Phi = 1.5 if placed |
+    | success | 50 on the step the task succeeds |
     | force | -0.1 * max(0, largest pad force - 3 N) [per N] |
-    | damage | -10 on the step the object cracks or bruises |
+    | damage | -100 on the step the object cracks or bruises |
     | energy | -0.01 * mechanical joint work this step, sum over joints of abs(tau * qd) dt [J] |
+
+    The potentials add up to at most 5 (placed on the target); the success bonus is 10 times
+    that, the damage penalty twice the bonus. In an episode's undiscounted return the shaping
+    adds at most 5 and costs (1 - gamma) Phi per step spent at potential Phi, so a finished task
+    outscores holding the object, hovering over the target or never letting go at every episode
+    length: any episode that succeeds within `shaping.guaranteed_horizon(gamma)` steps (902 at
+    gamma = 0.99) returns more than any episode without success or damage, force and energy costs
+    aside. Set `gamma` to the agent's discount.
 
     Sparse (`reward="sparse"`): success = 1 on success, damage = -1 on damage, other terms 0.
 
@@ -151,7 +232,8 @@ class PickPlaceEnv(MujocoEnv):
     `info` also holds `is_success`, `object_broken`, `object_bruised`, `peak_contact_force`
     [N, largest contact normal force on the object so far], `placement_error` [m, e],
     `cycle_time` [s since reset], `joint_energy` [J, mechanical joint work so far],
-    `object`. With `friction_wear` also `operating_time` [s, simulated operating time of the
+    `potential` [-, the dense reward's total Phi of the current state, 0 once terminated; every
+    step's stage terms sum to gamma potential' - potential], `object`. With `friction_wear` also `operating_time` [s, simulated operating time of the
     joints, accumulated across episodes: reset does not clear it, so a re-seeded reset repeats
     the episode's draws but not the joints' age] and `friction_wear_factor` [-, the law's
     multiplier of the Coulomb friction now in effect].
@@ -162,6 +244,7 @@ class PickPlaceEnv(MujocoEnv):
     |---|---|---|
     | object | "egg" | "egg", "tomato" or "random" |
     | reward | "dense" | "dense" or "sparse" |
+    | gamma | 0.99 | discount of the dense reward's shaping, in (0, 1): set it to the agent's |
     | control_mode | "joint_delta" | "joint_delta" or "torque" |
     | frame_skip | 10 | physics steps per env step |
     | max_joint_delta | 0.04 | joint-target change per step at a = 1 [rad] |
@@ -172,22 +255,35 @@ class PickPlaceEnv(MujocoEnv):
     | arm_params | None | ArmParams (per-joint friction and PID gains); joints it leaves out get joint_friction and the paper's gains |
     | identified_model | None | a model file written by `huminitive-id fit --out`: its joint friction, structural effects (payload, link mass, armature) and per-step effects (lag, delay, saturation, sensor offset, load-dependent and user effects) act in the simulation (huminitive_env.identified_physics) on the joints it names (any subset, any order; the others keep joint_friction); transmission effects (backlash, elasticity) and joint_friction_model="load" are refused with it |
     | fingers | None | three FingerParams (Ks, Rd, Rf, Mf, mu, m) |
-    | object_params | None | ObjectParams by object name |
-    | render_mode | None | "rgb_array" or "human" |
+    | object_params | None | ObjectParams by object name ("egg", "tomato"); objects it leaves out keep their defaults |
+    | render_mode | None | "rgb_array", "depth_array" or "human" (needs a display: raises without one) |
     | width, height | 480, 360 | render size [px] |
-    | camera_name | "overview" | camera used by render() |
+    | camera_name | "overview" | camera used by render(): one of the model's cameras, or None for MuJoCo's free camera |
 
     ## Version History
 
     * v0: initial release (MuJoCo 4.0).
+    * v0, dense reward revised (pre-release, the id kept): the stage terms reach, grasp, lift,
+      transport and place were per-step payments (up to 4.5 per step while carrying, 3 per
+      step placed) against a one-off +10 on success, so a return maximiser was paid to hold the
+      object and never finish. They are now potential-based shaping (gamma Phi(s') - Phi(s)),
+      success pays 50 and damage costs 100; force and energy terms unchanged; new keyword
+      `gamma`. Also: stepping before `reset()` raises `ResetNeeded`, stepping or resetting after
+      `close()` raises `ClosedEnvironmentError`, `render_mode="human"` without a usable display
+      raises instead of aborting in GLFW, an unknown `object_params` key or `camera_name` raises
+      naming the valid ones, and `joint_friction_model="load"` resets the joints' friction bound
+      with the episode (it kept the previous episode's, so equal seeds gave different rewards).
     """
 
     metadata = {"render_modes": ["human", "rgb_array", "depth_array"], "render_fps": 50}
+    reward_terms = REWARD_TERMS
+    """Names of the reward terms, in the order they are summed (``info["reward_<term>"]``)."""
 
     def __init__(
         self,
         object: str = "egg",
         reward: str = "dense",
+        gamma: float = shaping.DEFAULT_GAMMA,
         control_mode: str = "joint_delta",
         frame_skip: int = 10,
         max_joint_delta: float = 0.04,
@@ -224,7 +320,16 @@ class PickPlaceEnv(MujocoEnv):
             raise ValueError("a PinJointFriction is the load-dependent model: pass joint_friction_model='load'")
         if friction_wear is not None and not isinstance(friction_wear, FrictionWear):
             raise ValueError(f"friction_wear must be a FrictionWear or None, got {type(friction_wear).__name__}")
-        self._kwargs = dict(object=object, reward=reward, control_mode=control_mode, frame_skip=frame_skip,
+        self.gamma = shaping.check_gamma(gamma)
+        object_params = _checked_object_params(object_params)
+        if render_mode == "human":
+            why = human_render_unavailable()
+            if why is not None:
+                raise error.DependencyNotInstalled(
+                    f"render_mode='human' needs a display that GLFW can open a window on: {why}. Render "
+                    "off-screen instead (render_mode='rgb_array', MUJOCO_GL=egl), run under a virtual display "
+                    "(xvfb-run), or pass --no-render to rl_zoo3.enjoy")
+        self._kwargs = dict(object=object, reward=reward, gamma=gamma, control_mode=control_mode, frame_skip=frame_skip,
                             max_joint_delta=max_joint_delta, joint_friction=joint_friction, arm_params=arm_params,
                             identified_model=identified_model, joint_friction_model=joint_friction_model,
                             friction_wear=friction_wear, operating_time_s=operating_time_s,
@@ -258,10 +363,16 @@ class PickPlaceEnv(MujocoEnv):
                                   friction_wear=friction_wear, operating_time_s=operating_time_s,
                                   identified=identified)
         self.sim.use_pid = control_mode == "joint_delta"
+        cameras = [self.sim.model.camera(i).name for i in range(self.sim.model.ncam)]
+        if camera_name is not None and camera_name not in cameras:
+            raise ValueError(f"camera_name {camera_name!r} is not a camera of the model; its cameras are {cameras} "
+                             "(or None for MuJoCo's free camera)")
         n_obs = sum(n for _, n, _ in OBS_LAYOUT)
         observation_space = spaces.Box(-np.inf, np.inf, (n_obs,), np.float32)
-        # MujocoEnv checks render_fps against dt = timestep * frame_skip before we could.
-        self.metadata = dict(type(self).metadata,
+        # MujocoEnv checks render_fps against dt = timestep * frame_skip before we could. Without a
+        # display this instance does not offer "human" (Gymnasium's check_env tries every mode).
+        modes = [m for m in type(self).metadata["render_modes"] if m != "human" or _display_missing() is None]
+        self.metadata = dict(type(self).metadata, render_modes=modes,
                              render_fps=int(round(1.0 / (self.sim.model.opt.timestep * frame_skip))))
         MujocoEnv.__init__(
             self,
@@ -274,6 +385,11 @@ class PickPlaceEnv(MujocoEnv):
             camera_name=camera_name,
         )
         m = self.model
+        # The joints' dry-friction bound lives in the model and follows the state; each episode
+        # starts from the compiled model's value (joint_friction_model="load" kept the last one).
+        self._frictionloss0 = m.dof_frictionloss.copy()
+        self._needs_reset = True
+        self._closed = False
         self._arm = self.sim.arm
         self._grip = self.sim.gripper
         self._target_site = m.site("target").id
@@ -284,6 +400,7 @@ class PickPlaceEnv(MujocoEnv):
         self._index_observation()
         self._episode_state()
         self._observe_now()
+        self._phi = self._potentials(self._current_task())
 
     # ------------------------------------------------------------------ MujocoEnv hooks
     def _apply_extra_action(self, extra: np.ndarray) -> None:
@@ -305,13 +422,13 @@ class PickPlaceEnv(MujocoEnv):
 
     def _episode_state(self):
         self._succeeded = False
-        self._damage_reported = False
         self._energy_j = 0.0
         self._t0 = float(self.data.time)
 
     # ------------------------------------------------------------------ reset / step
     def reset_model(self):
         sim, rng = self.sim, self.np_random
+        np.copyto(self.model.dof_frictionloss, self._frictionloss0)  # in place: the kernel points at it
         sim.reset()
         name = self.object_mode if self.object_mode != "random" else ("egg", "tomato")[int(rng.integers(2))]
         start = [rng.uniform(0.36, 0.46), rng.uniform(-0.22, -0.10)]
@@ -324,6 +441,8 @@ class PickPlaceEnv(MujocoEnv):
         mujoco.mj_forward(self.model, self.data)
         self._episode_state()
         self._observe_now()
+        self._phi = self._potentials(self._current_task())
+        self._needs_reset = False
         return self._get_obs()
 
     def _observe_now(self) -> None:
@@ -334,9 +453,22 @@ class PickPlaceEnv(MujocoEnv):
         return self._task_from_observer() if self._observer is not None else self._task()
 
     def _get_reset_info(self):
-        return self._info(dict.fromkeys(REWARD_TERMS, 0.0), self._current_task(), False)
+        return self._info(dict.fromkeys(self.reward_terms, 0.0), self._current_task(), False)
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        if self._closed:
+            raise error.ClosedEnvironmentError("reset() on a closed environment; make a new one")
+        return super().reset(seed=seed, options=options)
+
+    def close(self):
+        super().close()
+        self._closed = True
 
     def step(self, action):
+        if self._closed:
+            raise error.ClosedEnvironmentError("step() on a closed environment; make a new one")
+        if self._needs_reset:
+            raise error.ResetNeeded("call reset() before step(): the object and target are placed by reset")
         a = np.array(action, dtype=np.float64)
         if a.shape != self.action_space.shape:
             raise ValueError(f"action must have shape {self.action_space.shape}, got {a.shape}")
@@ -369,9 +501,11 @@ class PickPlaceEnv(MujocoEnv):
         success = task["success"]
         new_success = success and not self._succeeded
         self._succeeded = self._succeeded or success
-        terms = self._reward_terms(task, new_success, damaged_now and not was_damaged, step_energy)
-        reward = sum(terms.values())
         terminated = bool(self._succeeded or damaged_now)
+        phi = self._potentials(task)
+        terms = self._reward_terms(task, phi, new_success, damaged_now and not was_damaged, step_energy, terminated)
+        self._phi = phi
+        reward = float(sum(terms.values()))
         obs = self._get_obs()
         if self.render_mode == "human":
             self.render()
@@ -402,35 +536,40 @@ class PickPlaceEnv(MujocoEnv):
                    speed: float) -> dict:
         """Task predicates from the six task quantities (the C observer's ``TASK_FIELDS``)."""
         intact = not (self.sim.state.broken or self.sim.state.bruised)
-        resting = speed < REST_SPEED_M_S and abs(height) < 0.005
+        placed = shaping.is_placed(err, height, intact)
         return {
             "height": height,
             "placement_error": err,
             "tool_distance": tool_distance,
-            "grasped": n_pressing >= 2 and height > 0.002,
-            "resting": resting,
+            "speed": speed,
+            "grasped": n_pressing >= 2 and height > GRASP_HEIGHT_M,
+            "resting": speed < REST_SPEED_M_S and abs(height) < shaping.REST_HEIGHT_M,
             "intact": intact,
+            "placed": placed,
             "pad_max": pad_max,
-            "success": err < SUCCESS_RADIUS_M and resting and pad_max < RELEASED_FORCE_N and intact,
+            "success": shaping.is_success(placed, speed, pad_max),
         }
 
-    def _reward_terms(self, task: dict, new_success: bool, damaged: bool, energy_j: float) -> dict:
-        terms = dict.fromkeys(REWARD_TERMS, 0.0)
+    def _ended(self, task: dict) -> bool:
+        """The state ``task`` describes is terminal (success, damage) [the potential is 0 there]."""
+        return bool(self._succeeded or not task["intact"])
+
+    def _potentials(self, task: dict) -> dict:
+        """Stage potentials of the state ``task`` describes (:func:`shaping.stage_potentials`) [-]."""
+        return shaping.stage_potentials(task["tool_distance"], task["grasped"], task["placed"],
+                                        task["placement_error"], task["height"])
+
+    def _reward_terms(self, task: dict, phi: dict, new_success: bool, damaged: bool, energy_j: float,
+                      terminal: bool) -> dict:
+        """Reward terms of the step into the state ``task`` / ``phi`` describe, in :attr:`reward_terms` order."""
         if self.reward_mode == "sparse":
+            terms = dict.fromkeys(self.reward_terms, 0.0)
             terms["success"] = 1.0 if new_success else 0.0
             terms["damage"] = -1.0 if damaged else 0.0
             return terms
-        grasped, h, e = task["grasped"], task["height"], task["placement_error"]
-        terms["reach"] = 1.0 if grasped else 1.0 - math.tanh(10.0 * task["tool_distance"])
-        terms["grasp"] = 0.5 if grasped else 0.0
-        terms["lift"] = min(h / 0.05, 1.0) if grasped else 0.0
-        terms["transport"] = 2.0 * (1.0 - math.tanh(5.0 * e)) if grasped and h > 0.02 else 0.0
-        terms["place"] = 3.0 if (e < SUCCESS_RADIUS_M and task["resting"] and task["intact"]) else 0.0
-        terms["success"] = 10.0 if new_success else 0.0
-        terms["force"] = -0.1 * max(0.0, task["pad_max"] - SAFE_PAD_FORCE_N)
-        terms["damage"] = -10.0 if damaged else 0.0
-        terms["energy"] = -0.01 * energy_j
-        return terms
+        terms = shaping.shaping_terms(self._phi, phi, terminal, self.gamma)
+        terms.update(shaping.task_terms(new_success, damaged, task["pad_max"], energy_j))
+        return {k: float(terms[k]) for k in self.reward_terms}
 
     def _info(self, terms: dict, task: dict, success: bool) -> dict[str, Any]:
         st = self.sim.state
@@ -443,6 +582,7 @@ class PickPlaceEnv(MujocoEnv):
             placement_error=task["placement_error"],
             cycle_time=float(self.data.time - self._t0),
             joint_energy=float(self._energy_j),
+            potential=0.0 if self._ended(task) else float(sum(self._phi.values())),
             object=self.sim.active_object,
         )
         if self.sim.arm.wear is not None:  # the joints age across episodes: only with a wear law
@@ -451,8 +591,12 @@ class PickPlaceEnv(MujocoEnv):
         return info
 
     def _get_obs(self) -> np.ndarray:
+        return self._flat_obs64().astype(np.float32)
+
+    def _flat_obs64(self) -> np.ndarray:
+        """The observation of the current state in float64 (a buffer the next call overwrites)."""
         if self._observer is not None:
-            return self._observer.obs.astype(np.float32)
+            return self._observer.obs
         d, sim = self.data, self.sim
         obs = self._obs_buf
         obs[self._o_qpos_dst] = d.qpos[self._o_qpos_src]
@@ -466,7 +610,7 @@ class PickPlaceEnv(MujocoEnv):
         obs[46:49] = tool
         obs[49:52] = obs[27:30] - tool
         obs[52] = 0.0 if sim.active_object == "egg" else 1.0
-        return obs.astype(np.float32)
+        return obs
 
     def _index_observation(self) -> None:
         """Gather indices of the qpos/qvel entries in the observation (per active object)."""
@@ -512,8 +656,9 @@ class PickPlaceEnv(MujocoEnv):
         # The whole MjData: sensors and contacts of the last step drive the next step's laws.
         return {"mj": copy.copy(self.data), "q_target": sim.q_target.copy(), "pid": sim.pid.__dict__.copy(),
                 "object": sim.active_object, "target": self.model.site_pos[self._target_site].copy(),
-                "damage": vars(sim.state).copy(), "episode": (self._succeeded, self._energy_j, self._t0),
-                "work": sim.work_j, "rf_applied": sim.gripper.rf_applied.copy(),
+                "damage": vars(sim.state).copy(),
+                "episode": (self._succeeded, self._energy_j, self._t0, dict(self._phi), self._needs_reset),
+                "frictionloss": self.model.dof_frictionloss.copy(), "work": sim.work_j, "rf_applied": sim.gripper.rf_applied.copy(),
                 "operating_time_s": sim.arm.operating_time_s,
                 "torque_command": sim.torque_command.copy(),
                 "identified": copy.deepcopy(sim.identified._act_states) if sim.identified is not None else None}
@@ -524,6 +669,7 @@ class PickPlaceEnv(MujocoEnv):
         self._index_observation()
         self.model.site_pos[self._target_site] = s["target"]
         mujoco.mj_copyData(self.data, self.model, s["mj"])  # in place: the kernel points at this data
+        np.copyto(self.model.dof_frictionloss, s["frictionloss"])
         sim.q_target = s["q_target"]
         for k, v in s["pid"].items():  # in place: the compiled kernel points at these arrays
             if isinstance(v, np.ndarray):
@@ -531,7 +677,8 @@ class PickPlaceEnv(MujocoEnv):
             else:
                 sim.pid.__dict__[k] = v
         vars(sim.state).update(s["damage"])
-        self._succeeded, self._energy_j, self._t0 = s["episode"]
+        self._succeeded, self._energy_j, self._t0, phi, self._needs_reset = s["episode"]
+        self._phi = dict(phi)
         sim.work_j = s["work"]
         sim.arm.operating_time_s = s.get("operating_time_s", sim.arm.operating_time_s)
         np.copyto(sim.torque_command, s["torque_command"])

@@ -11,6 +11,7 @@ from gymnasium import spaces
 
 from huminitive_env.envs.pick_place import OBS_LAYOUT as PICKPLACE_OBS_LAYOUT
 from huminitive_env.envs.pick_place import REWARD_TERMS as PICKPLACE_REWARD_TERMS
+from huminitive_env.envs import shaping
 from huminitive_env.envs.pick_place import PickPlaceEnv
 from huminitive_env.kinematics import DHTable
 from huminitive_env.params import RollerParams
@@ -30,6 +31,11 @@ OBS_LAYOUT: tuple[tuple[str, int, str], ...] = PICKPLACE_OBS_LAYOUT + (
 N_PICKPLACE_OBS = sum(n for _, n, _ in PICKPLACE_OBS_LAYOUT)
 
 REWARD_TERMS = PICKPLACE_REWARD_TERMS + ("turn",)
+TURN_WEIGHT = 1.0
+"""Largest value of the turn potential [-]; the task's PHI_MAX is v0's plus this."""
+TURN_SCALE_RAD = 0.3
+"""The turn potential is half its weight at this turn error [rad]."""
+PHI_MAX = shaping.PHI_MAX + TURN_WEIGHT
 
 TURN_TOLERANCE_RAD = 0.1
 """Success needs the turn within this of the target [rad] (5.7 deg)."""
@@ -123,8 +129,9 @@ class PickRotatePlaceEnv(PickPlaceEnv):
 
     ## Rewards
 
-    v0's terms (see `PickPlaceEnv`), each in `info` as `reward_<term>`, summing to the reward,
-    plus one:
+    v0's terms (see `PickPlaceEnv`: the task's reward plus potential-based shaping over the
+    stages, gamma Phi(s') - Phi(s) with Phi = 0 once terminated), each in `info` as
+    `reward_<term>`, summing to the reward, plus one more shaped stage:
 
     | term | value per step |
     |---|---|
@@ -133,11 +140,14 @@ class PickRotatePlaceEnv(PickPlaceEnv):
     | lift | as v0 |
     | transport | as v0 |
     | place | as v0 |
-    | success | 10 on the step the task succeeds (v0's success and the turn within 0.1 rad) |
+    | success | 50 on the step the task succeeds (v0's success and the turn within 0.1 rad) |
     | force | as v0 |
-    | damage | as v0 |
+    | damage | as v0 (-100) |
     | energy | as v0 (arm joints only) |
-    | turn | 1 - tanh(3 abs(turn error)) [per rad] while grasped, else 0 |
+    | turn | shaping of Phi = 0.3 / (0.3 + abs(turn error)) [turn error in rad] while held (grasped or placed), else 0 |
+
+    The potentials add up to at most 6; the success bonus (50) covers any episode that succeeds
+    within `shaping.guaranteed_horizon(gamma, phi_max=6)` steps (735 at gamma = 0.99).
 
     Sparse (`reward="sparse"`): success = 1 on success, damage = -1 on damage, other terms 0.
 
@@ -166,7 +176,12 @@ class PickRotatePlaceEnv(PickPlaceEnv):
     ## Version History
 
     * v0: initial release (MuJoCo 4.0).
+    * v0, dense reward revised with v0's (pre-release, the id kept): the turn term was paid per
+      step while grasped (holding at the right angle paid up to 1 per step); it is now a shaped
+      stage like v0's, success pays 50 and damage costs 100.
     """
+
+    reward_terms = REWARD_TERMS
 
     def __init__(self, rollers: RollerParams | None = None, turn_tolerance: float = TURN_TOLERANCE_RAD,
                  **kwargs: Any):
@@ -241,15 +256,11 @@ class PickRotatePlaceEnv(PickPlaceEnv):
         task["success"] = task["success"] and abs(err) < self.turn_tolerance
         return task
 
-    def _reward_terms(self, task: dict, new_success: bool, damaged: bool, energy_j: float) -> dict:
-        terms = super()._reward_terms(task, new_success, damaged, energy_j)
-        terms["turn"] = 0.0
-        if self.reward_mode == "dense" and task["grasped"]:
-            terms["turn"] = 1.0 - math.tanh(3.0 * abs(task["turn_error"]))
-        return terms
-
-    def _get_reset_info(self):
-        return self._info(dict.fromkeys(REWARD_TERMS, 0.0), self._current_task(), False)
+    def _potentials(self, task: dict) -> dict:
+        phi = super()._potentials(task)
+        held = (task["grasped"] | task["placed"]) * 1.0
+        phi["turn"] = TURN_WEIGHT * held * shaping.closeness(abs(task["turn_error"]), TURN_SCALE_RAD)
+        return phi
 
     def _info(self, terms: dict, task: dict, success: bool) -> dict[str, Any]:
         info = super()._info(terms, task, success)
