@@ -5,6 +5,7 @@ Importing the package registers the Gymnasium environments::
     import gymnasium as gym
     import huminitive_env  # noqa: F401
     env = gym.make("Huminitive-PickPlace-v0", object="egg")
+    env = gym.make("Huminitive-PickPlaceGoal-v0")  # Dict observation + compute_reward (HER)
 """
 
 from gymnasium.envs.registration import register, registry
@@ -22,5 +23,12 @@ if "Huminitive-PickRotatePlace-v0" not in registry:
     register(
         id="Huminitive-PickRotatePlace-v0",
         entry_point="huminitive_env.envs.pick_rotate_place:PickRotatePlaceEnv",
+        max_episode_steps=600,
+    )
+
+if "Huminitive-PickPlaceGoal-v0" not in registry:
+    register(
+        id="Huminitive-PickPlaceGoal-v0",
+        entry_point="huminitive_env.envs.pick_place_goal:PickPlaceGoalEnv",
         max_episode_steps=600,
     )

@@ -30,8 +30,10 @@ import pytest
 import huminitive_env  # noqa: F401  (registers the environment)
 from huminitive_env.baseline import PIDBaselinePolicy
 from huminitive_env.envs.pick_place import OBS_LAYOUT, REWARD_TERMS, PickPlaceEnv
+from huminitive_env.envs.pick_place_goal import flat_observation
 
 ENV_ID = "Huminitive-PickPlace-v0"
+GOAL_ID = "Huminitive-PickPlaceGoal-v0"
 OBJECTS = ("egg", "tomato")
 ARM = ("yaw", "shoulder", "elbow", "wrist")
 GRIP = "gripper/"
@@ -50,8 +52,23 @@ def make(env_id=ENV_ID, **kwargs):
 
 
 def obs_equal(a, b) -> bool:
-    """Observations equal bit for bit."""
+    """Observations (arrays, or the goal env's dicts of arrays) equal bit for bit."""
+    if isinstance(a, dict):
+        return a.keys() == b.keys() and all(np.array_equal(a[k], b[k]) for k in a)
     return np.array_equal(a, b)
+
+
+class BaselineOnFlat(PIDBaselinePolicy):
+    """The PID baseline on either env: a goal env's Dict observation is flattened to v0's first."""
+
+    def __init__(self, target_z: float = 0.0005):
+        super().__init__()
+        self.target_z = target_z  # the target marker's height (assets/pickplace/scene.xml) [m]
+
+    def predict(self, observation, *args, **kwargs):
+        if isinstance(observation, dict):
+            observation = flat_observation(observation, self.target_z)
+        return super().predict(observation, *args, **kwargs)
 
 
 def mj_warnings(env) -> dict[str, int]:
@@ -636,7 +653,8 @@ def test_cycle_time_and_truncation():
     (ENV_ID, dict()), (ENV_ID, dict(object="random", reward="sparse")),
     (ENV_ID, dict(object="tomato", control_mode="torque")),
     # load-dependent friction: the joints' friction bound is reset with the episode (it was not)
-    (ENV_ID, dict(joint_friction_model="load"))])
+    (ENV_ID, dict(joint_friction_model="load")),
+    (GOAL_ID, dict()), (GOAL_ID, dict(object="random", reward="sparse", joint_friction_model="load"))])
 def test_gymnasium_env_checker(env_id, kwargs):
     from gymnasium.utils.env_checker import check_env
     env = make(env_id, **kwargs)
@@ -652,7 +670,8 @@ def test_gymnasium_env_checker(env_id, kwargs):
 
 
 @pytest.mark.parametrize("env_id, kwargs", [(ENV_ID, dict()), (ENV_ID, dict(object="random", control_mode="torque")),
-                                            (ENV_ID, dict(joint_friction_model="load"))])
+                                            (ENV_ID, dict(joint_friction_model="load")),
+                                            (GOAL_ID, dict()), (GOAL_ID, dict(object="random", reward="sparse"))])
 def test_sb3_env_checker(env_id, kwargs):
     from stable_baselines3.common.env_checker import check_env
     env = make(env_id, **kwargs)
@@ -679,7 +698,8 @@ def test_make_reset_step_emit_no_warnings():
 
 # -------------------------------------------------------------------------- 5. determinism
 @pytest.mark.parametrize("env_id, kwargs", [
-    (ENV_ID, dict(object="random")), (ENV_ID, dict(object="tomato", control_mode="torque"))])
+    (ENV_ID, dict(object="random")), (ENV_ID, dict(object="tomato", control_mode="torque")),
+    (GOAL_ID, dict(object="random")), (GOAL_ID, dict(object="egg", control_mode="torque", reward="sparse"))])
 def test_same_seed_same_actions_bit_identical(env_id, kwargs):
     acts = random_actions(7, 250)
     env_a, env_b = make(env_id, **kwargs), make(env_id, **kwargs)
@@ -797,12 +817,12 @@ def _pads(obs) -> np.ndarray:
     return (obs["observation"] if isinstance(obs, dict) else obs)[24:27]
 
 
-@pytest.mark.parametrize("env_id, wrapped", [(ENV_ID, True), (ENV_ID, False)])
+@pytest.mark.parametrize("env_id, wrapped", [(ENV_ID, True), (ENV_ID, False), (GOAL_ID, True)])
 def test_pickle_mid_episode(env_id, wrapped):
     """A mid-episode clone (in contact, lifting) has the same state and keeps stepping."""
     env = make(env_id, object="tomato")
     try:
-        policy = PIDBaselinePolicy()
+        policy = BaselineOnFlat()
         obs = _advance(env, 3, 150, policy)
         src = env if wrapped else env.unwrapped
         clone = pickle.loads(pickle.dumps(src))
@@ -859,13 +879,13 @@ def test_pickle_continuation_before_contact_is_bit_identical():
         env.close()
 
 
-@pytest.mark.parametrize("env_id", [ENV_ID])
+@pytest.mark.parametrize("env_id", [ENV_ID, GOAL_ID])
 def test_pickle_continuation_in_contact_is_bit_identical(env_id):
     """Pickled in contact, mid-grasp: the clone continues bit for bit (MjData, PID state, the Rf
     forces in xfrc_applied and the RNG are all restored), through the placing and success."""
     env = make(env_id, object="egg")
     try:
-        policy = PIDBaselinePolicy()
+        policy = BaselineOnFlat()
         obs = _advance(env, 3, 150, policy)
         clone = pickle.loads(pickle.dumps(env.unwrapped))
         ca = _continue(env.unwrapped, copy.deepcopy(policy), obs, 400)

@@ -26,12 +26,13 @@ from gymnasium import error
 
 import huminitive_env  # noqa: F401  (registers the environments)
 from huminitive_env.envs.pick_place import PickPlaceEnv
+from huminitive_env.envs.pick_place_goal import PickPlaceGoalEnv
 from huminitive_env.envs.pick_rotate_place import PickRotatePlaceEnv
 from huminitive_env.params import EGG, TOMATO, ObjectParams
 
 REPO = Path(__file__).resolve().parents[1]
-ENV_IDS = ("Huminitive-PickPlace-v0", "Huminitive-PickRotatePlace-v0")
-CLASSES = (PickPlaceEnv, PickRotatePlaceEnv)
+ENV_IDS = ("Huminitive-PickPlace-v0", "Huminitive-PickPlaceGoal-v0", "Huminitive-PickRotatePlace-v0")
+CLASSES = (PickPlaceEnv, PickPlaceGoalEnv, PickRotatePlaceEnv)
 
 
 def _child_env(**changes) -> dict:
@@ -147,7 +148,7 @@ def test_step_before_reset_raises_after_pickling():
 
 
 @pytest.mark.parametrize("make", [lambda: PickPlaceEnv(), lambda: gym.make("Huminitive-PickPlace-v0"),
-                                  lambda: PickRotatePlaceEnv()])
+                                  lambda: PickPlaceGoalEnv(), lambda: PickRotatePlaceEnv()])
 def test_step_and_reset_after_close_raise(make):
     env = make()
     env.reset(seed=0)
