@@ -14,7 +14,8 @@ and both, for each factor f of ``--factors`` (default 0.7 and 1.3).
 Outputs in ``--out`` (all written atomically): ``summary.md`` (markdown tables),
 ``summary.csv``, ``results.json``, ``episodes.csv`` (every episode), ``bars.png`` (nominal metrics), ``robustness.png`` (with
 ``--robustness``) and ``trajectory.png`` (end-effector path and grip force of one episode per
-object, learned vs baseline).
+object, learned vs baseline). The figures need matplotlib (the ``plot`` extra): without it they
+are skipped with a note on stderr (``--plots`` makes that an error, ``--no-plots`` skips them).
 
 ``--json`` prints one JSON object keyed by policy, then object, then metric::
 
@@ -278,6 +279,15 @@ def episodes_csv(results: dict, conds: list[dict]) -> str:
 
 
 # ----------------------------------------------------------------------------- plots
+def matplotlib_missing() -> str | None:
+    """Why matplotlib cannot be imported (None if it can): the figures are optional."""
+    try:
+        import matplotlib  # noqa: F401
+    except ImportError as exc:
+        return str(exc)
+    return None
+
+
 def _plt():
     import matplotlib
 
@@ -394,7 +404,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--robustness", action="store_true", help="also evaluate under perturbed physics")
     p.add_argument("--factors", type=float, nargs="+", default=[0.7, 1.3], help="perturbation factors (default 0.7 1.3)")
     p.add_argument("--out", type=Path, default=Path("runs/eval"), help="output folder (default runs/eval)")
-    p.add_argument("--no-plots", action="store_true", help="skip the figures")
+    plots = p.add_mutually_exclusive_group()
+    plots.add_argument("--plots", action="store_true",
+                       help="require the figures (fails early without matplotlib; default: made if it is installed)")
+    plots.add_argument("--no-plots", action="store_true", help="skip the figures")
     p.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1), help="worker processes (default 2)")
     p.add_argument("--json", action="store_true", help="print the JSON object (and nothing else) on stdout")
     return p
@@ -419,10 +432,19 @@ def main(argv: list[str] | None = None) -> dict:
     if not entries:
         raise SystemExit("nothing to evaluate (no policies and --no-baseline)")
     conds = conditions(args.robustness, args.factors)
+    make_plots = not args.no_plots
+    if make_plots:
+        missing = matplotlib_missing()
+        if missing and args.plots:
+            raise SystemExit(f"--plots needs matplotlib ({missing}): pip install 'huminitive-env[plot]'")
+        if missing:
+            print(f"no figures: matplotlib is not installed ({missing}); pip install 'huminitive-env[plot]' for them, "
+                  "--no-plots silences this note", file=sys.stderr, flush=True)
+            make_plots = False
 
     jobs = [{"label": label, "policy": spec, "object": obj, "condition": c, "seed": args.seed,
              "episodes": args.episodes} for c in conds for label, spec in entries for obj in args.objects]
-    if not args.no_plots:
+    if make_plots:
         jobs += [{"label": label, "policy": spec, "object": obj, "condition": conds[0], "seed": args.seed,
                   "episodes": 1, "trace": True} for label, spec in entries for obj in args.objects]
     n_eps = sum(j["episodes"] for j in jobs if not j.get("trace"))
@@ -465,7 +487,7 @@ def main(argv: list[str] | None = None) -> dict:
     write_text_atomic(out / "summary.csv", csv_text(table, conds))
     write_text_atomic(out / "results.json", json.dumps(out_json, indent=2) + "\n")
     write_text_atomic(out / "episodes.csv", episodes_csv(results, conds))
-    if not args.no_plots:
+    if make_plots:
         plot_bars(table["nominal"], out / "bars.png",
                   f"Nominal physics, {args.episodes} episodes per object (95 % CI)")
         if args.robustness:
@@ -479,7 +501,7 @@ def main(argv: list[str] | None = None) -> dict:
         print(json.dumps(out_json))
     else:
         print(md)
-        print(f"wrote {out}/summary.md, summary.csv, results.json, episodes.csv" + ("" if args.no_plots else
+        print(f"wrote {out}/summary.md, summary.csv, results.json, episodes.csv" + ("" if not make_plots else
               ", bars.png, trajectory.png" + (", robustness.png" if args.robustness else "")))
     return out_json
 
