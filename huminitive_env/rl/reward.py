@@ -1,9 +1,11 @@
 """A training reward for the cycle-time objective (the comparison still uses the env's success).
 
-Why not the environment's dense reward: its per-step terms (reach, grasp, lift, transport,
-place: up to 4.5 per step while carrying) outweigh the one-off success bonus (10) that ends the
-episode, so a return-maximising agent is paid to *delay* success. For a policy that should
-finish the cycle sooner, :class:`CycleTimeReward` replaces the reward with
+Why not the environment's dense reward: when the shipped residual policy was trained, that
+reward's per-step terms (reach, grasp, lift, transport, place: up to 4.5 per step while carrying)
+outweighed the one-off success bonus (10) that ends the episode, so a return-maximising agent was
+paid to *delay* success. The env's dense reward is now potential-based shaping whose best return
+is the finished task (:mod:`huminitive_env.envs.shaping`); this wrapper stays the residual
+policy's objective, the cycle time relative to the baseline's phases. It replaces the reward with
 
 | term | value |
 |---|---|
