@@ -193,3 +193,21 @@ def test_pick_rotate_place_shares_the_fix():
     for gamma in (None, GAMMA):
         assert np.all(returns(base, lengths, gamma) > returns(held, lengths, gamma))
     assert any(i["reward_turn"] > 0 for i in base["infos"])  # the turn's potential rose
+
+
+def test_no_shaping_after_the_terminal_state():
+    """Phi = 0 at the terminal state: a step taken past the end (undefined in Gymnasium, but it
+    must not pay or cost) has zero stage terms."""
+    env = gym.make(ENV_ID, object="egg").unwrapped
+    try:
+        obs, _ = env.reset(seed=0)
+        policy = PIDBaselinePolicy()
+        while True:
+            obs, r, te, tr, info = env.step(policy.predict(obs)[0])
+            if te:
+                break
+        assert info["is_success"] and info["potential"] == 0.0
+        obs, r, te, tr, info = env.step(np.zeros(5, np.float32))
+        assert te and all(info[f"reward_{k}"] == 0.0 for k in shaping.STAGES) and info["reward_success"] == 0.0
+    finally:
+        env.close()

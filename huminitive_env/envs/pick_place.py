@@ -233,9 +233,10 @@ class PickPlaceEnv(MujocoEnv):
     [N, largest contact normal force on the object so far], `placement_error` [m, e],
     `cycle_time` [s since reset], `joint_energy` [J, mechanical joint work so far],
     `potential` [-, the dense reward's total Phi of the current state, 0 once terminated; every
-    step's stage terms sum to gamma potential' - potential], `object`. With `friction_wear` also `operating_time` [s, simulated operating time of the
-    joints, accumulated across episodes: reset does not clear it, so a re-seeded reset repeats
-    the episode's draws but not the joints' age] and `friction_wear_factor` [-, the law's
+    step's stage terms sum to gamma potential' - potential], `object`. With `friction_wear`
+    also `operating_time` [s, simulated operating time of the joints, accumulated across
+    episodes: reset does not clear it, so a re-seeded reset repeats the episode's draws but not
+    the joints' age] and `friction_wear_factor` [-, the law's
     multiplier of the Coulomb friction now in effect].
 
     ## Arguments
@@ -504,7 +505,7 @@ class PickPlaceEnv(MujocoEnv):
         terminated = bool(self._succeeded or damaged_now)
         phi = self._potentials(task)
         terms = self._reward_terms(task, phi, new_success, damaged_now and not was_damaged, step_energy, terminated)
-        self._phi = phi
+        self._phi = dict.fromkeys(phi, 0.0) if terminated else phi  # Phi = 0 at terminal states
         reward = float(sum(terms.values()))
         obs = self._get_obs()
         if self.render_mode == "human":
@@ -550,10 +551,6 @@ class PickPlaceEnv(MujocoEnv):
             "success": shaping.is_success(placed, speed, pad_max),
         }
 
-    def _ended(self, task: dict) -> bool:
-        """The state ``task`` describes is terminal (success, damage) [the potential is 0 there]."""
-        return bool(self._succeeded or not task["intact"])
-
     def _potentials(self, task: dict) -> dict:
         """Stage potentials of the state ``task`` describes (:func:`shaping.stage_potentials`) [-]."""
         return shaping.stage_potentials(task["tool_distance"], task["grasped"], task["placed"],
@@ -582,7 +579,7 @@ class PickPlaceEnv(MujocoEnv):
             placement_error=task["placement_error"],
             cycle_time=float(self.data.time - self._t0),
             joint_energy=float(self._energy_j),
-            potential=0.0 if self._ended(task) else float(sum(self._phi.values())),
+            potential=float(sum(self._phi.values())),
             object=self.sim.active_object,
         )
         if self.sim.arm.wear is not None:  # the joints age across episodes: only with a wear law
