@@ -535,7 +535,8 @@ def _arbitrate_neighbours(results: list[Candidate]) -> list[Candidate]:
 EQUIVALENT_TOL = 0.3
 """Two accepted candidates are observationally equivalent on this data when their held-out torque predictions differ
 by less than 30 % of the error either leaves (weighted norms; what is left is mostly noise): e.g. a payload, a mass
-error of the last link and a torque gain on a single pendulum all scale its gravity and inertia torque."""
+error of the last link and a torque gain on a single pendulum all scale its gravity and inertia torque. Not
+equivalent when the simulated held-out motion tells them apart (:data:`SIM_DISTINCT_RATIO`)."""
 
 
 def _order_equivalents(results: list[Candidate], base_r, test, w) -> list[Candidate]:
@@ -548,6 +549,8 @@ def _order_equivalents(results: list[Candidate], base_r, test, w) -> list[Candid
     names = list(top.per_joint_reduction)
 
     def same(c) -> bool:  # on the joints the two act on: joints neither touches would dilute the difference
+        if _sim_distinct(c, top):
+            return False
         cols = [names.index(j) for j in set(c.joints) | set(top.joints)] or list(range(len(names)))
         left = min(float(np.linalg.norm(x.residual[test][:, cols] * w[cols])) for x in (c, top))
         return float(np.linalg.norm((c.residual - top.residual)[test][:, cols] * w[cols])) < EQUIVALENT_TOL * left
@@ -565,6 +568,19 @@ def _order_equivalents(results: list[Candidate], base_r, test, w) -> list[Candid
         i, k = results.index(top), results.index(best)
         results[i], results[k] = best, top
     return results
+
+
+SIM_DISTINCT_RATIO = 0.8
+"""Two candidates with the same held-out torque are still told apart by the simulated held-out motion when one's
+pooled error ratio is below 0.8 of the other's (a lag attenuates fast commands, a delay does not)."""
+
+
+def _sim_distinct(a: Candidate, b: Candidate) -> bool:
+    ra = (a.sim_check or {}).get("pooled_ratio")
+    rb = (b.sim_check or {}).get("pooled_ratio")
+    if ra is None or rb is None:
+        return False
+    return min(ra, rb) < SIM_DISTINCT_RATIO * max(ra, rb)
 
 
 def _nesting(c: Candidate):

@@ -1017,6 +1017,45 @@ class SensorOffset(Effect):
 # =====================================================================================
 # Transmissions (motor-side encoder): backlash and joint elasticity
 # =====================================================================================
+ROTOR_MAX_SUBSTEPS = 16
+"""The most physics steps per data sample a simulation spends on a transmission's resonance."""
+ROTOR_OMEGA_H = 0.5
+"""A transmission resonance omega [rad/s] is resolved when omega h <= 0.5 (h the physics step; the semi-implicit
+Euler step is stable up to 2)."""
+BACKLASH_CONTACT_SUBSTEPS = 8
+"""Backlash contact: as stiff as 8 physics steps per sample resolve (solref time constant 2.5 h, h = dt / 8)."""
+RIGID_GAP_RAD = 1e-6
+"""A backlash gap below 1e-6 rad (finer than any encoder) is a rigid transmission."""
+
+
+def _resolved_rotor(ctx, joint: str, rotor_inertia: float, stiffness: float) -> float | None:
+    """The rotor inertia [kg m^2] a simulation at ``ctx.dt`` can resolve behind a spring of ``stiffness`` [N m/rad],
+    or ``None`` when the transmission is rigid at that rate (its rotor is then plain armature).
+
+    The coupled resonance is ``omega^2 = k (1/J_r + 1/J_link)``. A fitted rotor lighter than the step resolves
+    (often 0: a massless rotor) is raised to the lightest one with ``omega h <= ROTOR_OMEGA_H`` at
+    ``ROTOR_MAX_SUBSTEPS`` steps per sample; its resonance then lies far above the data's bandwidth, so the motion
+    in the data's band is unchanged. A spring so stiff that even a rotor of 10 % of the link's inertia cannot be
+    resolved deflects by less than the data can show: rigid."""
+    jl = max(float(ctx.inertia_diag[joint]), 1e-12)
+    omega_max = ROTOR_OMEGA_H * ROTOR_MAX_SUBSTEPS / float(ctx.dt)
+    room = omega_max ** 2 / stiffness - 1.0 / jl
+    if room <= 0:
+        return None
+    jr_min = 1.0 / room
+    if jr_min > max(rotor_inertia, 0.1 * jl):
+        return None
+    jr = max(rotor_inertia, jr_min, 1e-6)
+    ctx.rotor_omega[joint] = math.sqrt(stiffness * (1.0 / jr + 1.0 / jl))
+    return jr
+
+
+def _add_armature(spec, joint: str, inertia: float) -> None:
+    """A rigid transmission's rotor: its inertia adds to the joint's armature."""
+    if inertia > 0:
+        spec.joint(joint).armature = float(spec.joint(joint).armature + inertia)
+
+
 def _add_rotor(spec, ctx, joint: str, rotor_inertia: float, tag: str):
     """A rotor on the same axis as ``joint``, driven by the joint's actuator, measured by its encoder.
 
@@ -1066,9 +1105,11 @@ class JointElasticity(Effect):
 
     def edit_spec(self, spec, ctx, p):
         for j, c, jr in zip(self.joints, p["compliance_rad_per_nm"], p["rotor_inertia_kgm2"]):
-            if c <= 0:
+            jr_sim = _resolved_rotor(ctx, j, jr, 1.0 / c) if c > 0 else None
+            if jr_sim is None:  # no compliance, or too stiff to show at this rate: the rotor is armature
+                _add_armature(spec, j, jr)
                 continue
-            jr = max(jr, 1e-4)
+            jr = jr_sim
             t = _add_rotor(spec, ctx, j, jr, "elastic")
             k = 1.0 / c
             t.stiffness = [k, 0.0, 0.0] if np.ndim(t.stiffness) else k
@@ -1111,12 +1152,19 @@ class Backlash(Effect):
 
     def edit_spec(self, spec, ctx, p):
         for j, gap, jr in zip(self.joints, p["half_gap_rad"], p["rotor_inertia_kgm2"]):
-            if gap <= 0:
+            if gap <= RIGID_GAP_RAD:
+                _add_armature(spec, j, jr)
                 continue
-            t = _add_rotor(spec, ctx, j, max(jr, 1e-4), "backlash")
+            # the contact when the gap closes: a MuJoCo limit whose time constant 16 steps per sample resolve; its
+            # stiffness J_eff / tc^2 then scales with the rotor, which is kept at >= 2 % of the link's inertia
+            jl = float(ctx.inertia_diag[j])
+            jr = max(jr, 0.02 * jl, 1e-6)
+            tc = 2.5 * float(ctx.dt) / BACKLASH_CONTACT_SUBSTEPS
+            ctx.rotor_omega[j] = 1.0 / tc
+            t = _add_rotor(spec, ctx, j, jr, "backlash")
             t.limited = mujoco.mjtLimited.mjLIMITED_TRUE
             t.range = [-float(gap), float(gap)]
-            t.solref_limit = [max(0.01, 2.5 * ctx.dt), 1.0]
+            t.solref_limit = [tc, 1.0]
 
     def id_torque(self, b, p):
         i = self.idx(b.ctx)

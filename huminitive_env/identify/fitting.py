@@ -138,6 +138,21 @@ def bic_delta(sse_new: np.ndarray, sse_base: np.ndarray, n: int, k: int, tau: fl
     return float(n_eff * np.sum(np.log(ratio)) + k * np.log(n_eff * len(sse_base)))
 
 
+def _natural_sizes(b: Bundle, e: Effect) -> list[float]:
+    """Per position of ``e.theta()``: the parameter's natural size on its joint (``Bundle.parameter_scales`` of its
+    :attr:`Param.scale`; 1 without one). A Jacobian column times it is the residual's change for a change of the
+    parameter by its joint's own scale: 1 kg m^2 of rotor inertia is large on a wrist and small on a shoulder."""
+    scales = b.parameter_scales()
+    out = []
+    for p in e.params:
+        if p.per_joint:
+            s = scales.get(p.scale) if p.scale else None
+            out += list(s[e.idx(b.ctx)]) if s is not None else [1.0] * len(e.joints)
+        else:
+            out.append(1.0)
+    return out
+
+
 def _weak_columns(J: np.ndarray, groups, rel: float) -> np.ndarray:
     """Columns the data do not constrain: zero, or (after the group's factors, e.g. a length scale that makes a
     first moment comparable with a mass) at most ``rel`` of the strongest column of their group."""
@@ -318,8 +333,9 @@ def fit_effects(b: Bundle, free: Sequence[Effect], fixed: Sequence[Effect], mask
     # an effect declares comparable (payload mass and first moments x 0.1 m) together
     wgroups, k = [], 0
     for e in free:
+        natural = _natural_sizes(b, e)
         for idx, fac in e.comparable_columns():
-            wgroups.append(([k + i for i in idx], list(fac)))
+            wgroups.append(([k + i for i in idx], [f * natural[i] for i, f in zip(idx, fac)]))
         k += len(e.theta())
     frozen = _weak_columns(J0, wgroups, 1e-9)
     for attempt in range(3):

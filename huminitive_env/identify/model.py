@@ -131,6 +131,8 @@ class ModelContext:
         self.inertia_diag = {j: float(M[dof, dof]) for j, dof in zip(self.joints, self.dofs)}
         self.dt = float(m.opt.timestep)
         self.rotor_of: dict[str, str] = {}
+        self.rotor_omega: dict[str, float] = {}
+        """Each transmission's resonance [rad/s] as built (elasticity, backlash): the simulation's step resolves it."""
 
     def _set_payload_body(self, name: str | None) -> None:
         m = self.model
@@ -157,6 +159,7 @@ class ModelContext:
         new = object.__new__(ModelContext)
         new.__dict__.update(self.__dict__)
         new.rotor_of = {}
+        new.rotor_omega = {}
         new._set_payload_body(name)
         return new
 
@@ -211,6 +214,7 @@ class ModelContext:
         new.__dict__.update(self.__dict__)
         new.dt = float(dt)
         new.rotor_of = {}
+        new.rotor_omega = {}
         return new
 
 

@@ -187,6 +187,20 @@ class Bundle:
         """RMS of the filtered logged command per joint, on the valid samples [N m]."""
         return np.sqrt(np.mean(self.u_smooth[self.valid] ** 2, axis=0))
 
+    def parameter_scales(self) -> dict[str, np.ndarray]:
+        """Each joint's natural size of a parameter kind (:attr:`Param.scale`), for comparing one parameter's
+        Jacobian columns across joints in its own units: ``torque`` RMS [N m], ``command`` max |u| [N m],
+        ``damping`` torque / RMS speed, ``inertia`` the joint's inertia at the home pose [kg m^2], ``compliance``
+        1 / torque."""
+        if getattr(self, "_pscales", None) is None:
+            v = self.valid
+            torque = np.maximum(self.torque_rms, 1e-9)
+            self._pscales = {"torque": torque, "command": np.maximum(np.abs(self.u_smooth[v]).max(axis=0), 1e-9),
+                             "damping": torque / np.maximum(np.sqrt(np.mean(self.qd[v] ** 2, axis=0)), 1e-6),
+                             "inertia": np.array([max(self.ctx.inertia_diag[j], 1e-12) for j in self.ctx.joints]),
+                             "compliance": 1.0 / torque}
+        return self._pscales
+
     @property
     def noise_band(self) -> float:
         """White noise keeps ``sqrt(f_c / (f_Nyquist - f_c))`` of its RMS above the cutoff inside the pass band: the

@@ -29,7 +29,8 @@ import mujoco
 import numpy as np
 
 from huminitive_env.friction import JointFrictionApplier
-from huminitive_env.identify.effects import actuated_by, add_friction_bounds, passive_torque_of, sensed_by
+from huminitive_env.identify.effects import (ROTOR_MAX_SUBSTEPS, ROTOR_OMEGA_H, actuated_by, add_friction_bounds,
+                                             passive_torque_of, sensed_by)
 from huminitive_env.identify.model import Model
 from huminitive_env.params import PIDGains
 from huminitive_env.pid import PID
@@ -134,6 +135,9 @@ class Plant:
         phys = float(model.ctx.model.opt.timestep)
         if substeps is None:
             substeps = max(1, int(round(dt / phys)))
+            if ctx.rotor_omega:  # a transmission resonance needs omega h <= ROTOR_OMEGA_H
+                need = math.ceil(max(ctx.rotor_omega.values()) * dt / ROTOR_OMEGA_H - 1e-9)
+                substeps = max(substeps, min(need, ROTOR_MAX_SUBSTEPS))
         m.opt.timestep = dt / substeps
         self.substeps = substeps
         self.m = m
@@ -255,11 +259,13 @@ class Plant:
                 d.qfrc_applied[self.link_v] = 0.0
                 d.qfrc_applied[self.link_v] = passive_torque_of(passive, d.qpos[self.link_q],
                                                                 d.qvel[self.link_v], self.ctx)
-            for _ in range(self.substeps):
-                if self._has_dry:
+            if self._has_dry:
+                for _ in range(self.substeps):
                     fr.update(d)
                     add_friction_bounds(self.bound_effects, m, d, self.ctx, self.link_v)
-                mujoco.mj_step(m, d)
+                    mujoco.mj_step(m, d)
+            else:
+                mujoco.mj_step(m, d, self.substeps)
             if not np.isfinite(d.qacc[0]) or abs(d.qvel[self.link_v]).max() > 1e3:
                 diverged = True
                 rec_qm[k + 1:] = np.nan
