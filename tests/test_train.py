@@ -144,3 +144,51 @@ def test_rl_zoo_wrapper_loader_if_installed():
     env = wrap(gym.make(ENV_ID))
     obs, _ = env.reset(seed=1)
     assert np.all(np.isfinite(obs)) and obs.shape == env.observation_space.shape
+
+
+TQC_YML = REPO / "train" / "hyperparams" / "tqc.yml"
+GOAL_ID = "Huminitive-PickPlaceGoal-v0"
+
+
+def test_tqc_her_hyperparams_parse_to_sb3_objects():
+    pytest.importorskip("sb3_contrib")
+    from stable_baselines3 import HerReplayBuffer
+
+    train = _train_module()
+    hp = train.read_hyperparams(TQC_YML, GOAL_ID)
+    parts = train.split_hyperparams(hp, "tqc")
+    kw = parts["model_kwargs"]
+    assert kw["replay_buffer_class"] is HerReplayBuffer
+    assert kw["replay_buffer_kwargs"]["copy_info_dict"] is True   # the env's compute_reward reads info
+    assert kw["gamma"] == 0.99   # the env's shaping discount
+    assert train.algo_class("tqc").__name__ == "TQC"
+    # a HER smoke run is stretched to one finished episode per env, and one too short for that is refused
+    parts = train.split_hyperparams(dict(hp, n_timesteps=1000, n_envs=1), "tqc")
+    notes = train.shrink_for_smoke(parts, "tqc", episode_steps=600)
+    assert parts["model_kwargs"]["learning_starts"] == 601 and any("HER" in n for n in notes)
+    with pytest.raises(SystemExit, match="HER run needs more than"):
+        train.shrink_for_smoke(train.split_hyperparams(dict(hp, n_timesteps=500, n_envs=1), "tqc"), "tqc", 600)
+
+
+@pytest.mark.slow
+def test_tqc_her_smoke_run_from_scratch(tmp_path):
+    """TQC + HER on the goal env through train/train.py (one env, 100-step episodes, a few updates)."""
+    pytest.importorskip("sb3_contrib")
+    train = _train_module()
+    run = train.main(["--algo", "tqc", "--env", GOAL_ID, "--n-timesteps", "260", "--log-folder", str(tmp_path),
+                      "--no-progress-bar", "--eval-freq", "0", "--save-freq", "0",
+                      "--params", "n_envs:1", "batch_size:64", "env_kwargs:{object: egg, max_episode_steps: 100}"])
+    cfg = yaml.safe_load((run / "config.yml").read_text())
+    assert cfg["trained_timesteps"] >= 260 and (run / "last_model.zip").exists()
+    import gymnasium as gym
+    from sb3_contrib import TQC
+
+    import huminitive_env  # noqa: F401
+
+    env = gym.make(GOAL_ID, object="egg", max_episode_steps=100)
+    model = TQC.load(str(run / "last_model.zip"), env=env, device="cpu")   # HER needs the env to load
+    assert model.replay_buffer_class.__name__ == "HerReplayBuffer"
+    obs, _ = env.reset(seed=0)
+    action, _ = model.predict(obs, deterministic=True)
+    assert env.action_space.contains(action)
+    env.close()

@@ -55,8 +55,14 @@ def algo_class(algo: str):
     import stable_baselines3 as sb3
 
     table = {"ppo": sb3.PPO, "a2c": sb3.A2C, "sac": sb3.SAC, "td3": sb3.TD3, "ddpg": sb3.DDPG}
+    if algo in ("tqc", "qrdqn"):
+        try:
+            import sb3_contrib
+        except ImportError:
+            raise SystemExit(f"--algo {algo} needs sb3-contrib: pip install 'huminitive-env[train]'") from None
+        return {"tqc": sb3_contrib.TQC, "qrdqn": sb3_contrib.QRDQN}[algo]
     if algo not in table:
-        raise SystemExit(f"unknown --algo {algo!r}; known: {', '.join(table)}")
+        raise SystemExit(f"unknown --algo {algo!r}; known: {', '.join(table)}, tqc, qrdqn")
     return table[algo]
 
 
@@ -145,8 +151,16 @@ def split_hyperparams(hp: dict, algo: str) -> dict:
         if "gamma" in hp:
             norm.setdefault("gamma", hp["gamma"])
     out["normalize"] = norm if norm is not False else None
-    if isinstance(hp.get("policy_kwargs"), str):
-        hp["policy_kwargs"] = _eval_python(hp["policy_kwargs"])
+    for key in ("policy_kwargs", "replay_buffer_kwargs"):
+        if isinstance(hp.get(key), str):
+            hp[key] = _eval_python(hp[key])
+    if isinstance(hp.get("replay_buffer_class"), str):  # rl-zoo names it: HerReplayBuffer
+        name = hp["replay_buffer_class"]
+        import stable_baselines3 as sb3
+
+        if not hasattr(sb3, name):
+            raise SystemExit(f"replay_buffer_class {name!r} is not a stable_baselines3 class")
+        hp["replay_buffer_class"] = getattr(sb3, name)
     for key in ("learning_rate", "clip_range", "clip_range_vf"):
         if key in hp:
             hp[key] = schedule(hp[key])
@@ -156,8 +170,9 @@ def split_hyperparams(hp: dict, algo: str) -> dict:
     return out
 
 
-def shrink_for_smoke(parts: dict, algo: str) -> list[str]:
-    """A run shorter than one rollout still completes a rollout, an update and an evaluation."""
+def shrink_for_smoke(parts: dict, algo: str, episode_steps: int | None = None) -> list[str]:
+    """A run shorter than one rollout still completes a rollout, an update and an evaluation. ``episode_steps``:
+    the env's time limit (a HER run's learning starts after every env has finished an episode)."""
     notes = []
     kw, n_envs, total = parts["model_kwargs"], parts["n_envs"], parts["n_timesteps"]
     if algo in ("ppo", "a2c"):
@@ -177,7 +192,20 @@ def shrink_for_smoke(parts: dict, algo: str) -> list[str]:
         if ls >= total:
             kw["learning_starts"] = max(1, total // 2)
             notes.append(f"learning_starts {ls} -> {kw['learning_starts']}")
+        if episode_steps and _is_her(kw.get("replay_buffer_class")):
+            # HER samples goals from finished episodes: every env must have finished one before learning starts
+            need = episode_steps * n_envs + n_envs
+            if total <= need:
+                raise SystemExit(f"a HER run needs more than max_episode_steps x n_envs = {episode_steps} x {n_envs} "
+                                 f"steps (one finished episode per env before learning); got n_timesteps {total}")
+            if kw["learning_starts"] < need:
+                notes.append(f"learning_starts {kw['learning_starts']} -> {need} (HER: one finished episode per env)")
+                kw["learning_starts"] = need
     return notes
+
+
+def _is_her(cls) -> bool:
+    return cls is not None and getattr(cls, "__name__", str(cls)) == "HerReplayBuffer"
 
 
 # ----------------------------------------------------------------------------- environments
@@ -481,7 +509,7 @@ def main(argv: list[str] | None = None) -> Path:
         hp["n_timesteps"] = args.n_timesteps
     saved_hp = dict(hp)
     parts = split_hyperparams(hp, algo)
-    notes = shrink_for_smoke(parts, algo)
+    notes = shrink_for_smoke(parts, algo, parts["env_kwargs"].get("max_episode_steps", gym.spec(args.env).max_episode_steps))
     n_envs, total = parts["n_envs"], parts["n_timesteps"]
     eval_episodes = args.eval_episodes
     if notes and eval_episodes > SMOKE_EVAL_EPISODES:
