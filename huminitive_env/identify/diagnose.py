@@ -498,11 +498,12 @@ load-dependent friction under a constant load is Coulomb, a rotor behind a stiff
 A user effect declares its own with a class attribute ``generalizes = ("coulomb", "my_param", 0.0)``."""
 
 
-NEIGHBOURS = ({"lag", "delay"},)
+NEIGHBOURS = ({"lag", "delay"}, {"elasticity", "backlash"})
 """Effects with nearly the same inverse-dynamics signature that neither contains: a first-order lag and a delay
-agree at low frequency (a lag T looks like a delay T). When both are accepted and the second removes at least as
+agree at low frequency (a lag T looks like a delay T); a compliant transmission and one with a gap both put the link
+behind its motor-side encoder by a load-dependent angle. When both are accepted and the second removes at least as
 much held-out error or scores within :data:`NEIGHBOUR_BIC_TOL` of the first, the simulation-based held-out error
-(open-loop windows, which see the lag's attenuation) decides."""
+(open-loop windows, which see the lag's attenuation and the gap's free play) decides."""
 NEIGHBOUR_BIC_TOL = 0.1
 
 
