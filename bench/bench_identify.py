@@ -37,7 +37,7 @@ import tempfile
 import time
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-PANDA7 = os.path.join("eval", "generalization", "robots", "panda7.xml")
+PANDA7 = os.path.join(ROOT, "eval", "generalization", "robots", "panda7.xml")
 GOAL_7DOF_S = 20.0
 BLAS_VARS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
 
@@ -94,7 +94,7 @@ def bench_7dof(args, res) -> None:
     """make-data (CLI, subprocess) on the 7-DOF Panda, then diagnose (Python API) timed."""
     from huminitive_env.identify import Measurement, Model, diagnose
 
-    model_path = args.model_7dof
+    model_path = os.path.abspath(args.model_7dof)  # the make-data child runs in the repo root
     out = {"model": model_path, "duration_s": args.duration_7dof, "rate_hz": args.rate_7dof, "seed": args.seed,
            "hidden": "coulomb", "goal_s": GOAL_7DOF_S,
            "blas_threads": {v: os.environ.get(v) for v in BLAS_VARS}}
