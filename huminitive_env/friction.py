@@ -49,6 +49,7 @@ stepping one ``MjModel`` at once would share it; use one model per data.
 
 from __future__ import annotations
 
+import math
 import warnings
 from typing import Sequence
 
@@ -56,6 +57,23 @@ import mujoco
 import numpy as np
 
 from huminitive_env.params import JointFriction, PinJointFriction
+
+
+def libm_exp(x: np.ndarray) -> np.ndarray:
+    """``exp`` of each element in place, with the C library's ``exp`` (Python's ``math.exp``).
+
+    The compiled substep kernel calls libm's ``exp``; numpy's ``np.exp`` dispatches to SIMD code (AVX-512 on
+    some CPUs) whose last bit can differ. For the few joints of a step, the scalar loop keeps the Python path
+    bit-identical to the kernel on every CPU."""
+    for i in range(x.shape[0]):
+        x[i] = math.exp(x[i])
+    return x
+
+
+def libm_pow(base: np.ndarray, exponent: np.ndarray) -> np.ndarray:
+    """``base ** exponent`` elementwise with the C library's ``pow`` (see :func:`libm_exp`)."""
+    return np.array([math.pow(float(b), float(e)) for b, e in zip(base, exponent)], dtype=float)
+
 
 __all__ = ["friction_torque", "dry_friction_bound", "joint_reaction_force_n", "pin_radius_from_geometry",
            "JointFrictionApplier"]
@@ -281,7 +299,7 @@ class JointFrictionApplier:
         buf = self._buf
         np.abs(qvel if qvel is not None else data.qvel[self.dofs], out=buf)
         np.multiply(buf, self._neg_ct, out=buf)
-        np.exp(buf, out=buf)
+        libm_exp(buf)
         np.multiply(buf, self._dtau, out=buf)
         if bound is None:
             bound = self._buf2

@@ -28,6 +28,7 @@ from typing import Sequence
 import mujoco
 import numpy as np
 
+from huminitive_env.friction import libm_pow
 from huminitive_env.params import FingerParams, ObjectParams
 from huminitive_env.scene_builder import DRIVEN_ROLLERS, GRIPPER_PREFIX, N_FINGERS, PIVOT_FINGER, object_prefix
 
@@ -141,7 +142,7 @@ class SoftGripper:
         """Eq. 6 friction on the active object's pad pairs and the Rf interface forces."""
         name = self.active_object
         n = np.maximum(data.sensordata[self.touch_adr], N_FLOOR_N)
-        mu_eff = self._mu * self.objects[name].pad_friction_scale * n**self._mexp
+        mu_eff = self._mu * self.objects[name].pad_friction_scale * libm_pow(n, self._mexp)
         pairs = self._pairs[name]
         self.model.pair_friction[pairs, 0] = mu_eff
         self.model.pair_friction[pairs, 1] = mu_eff
