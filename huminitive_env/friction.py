@@ -65,14 +65,28 @@ def libm_exp(x: np.ndarray) -> np.ndarray:
     The compiled substep kernel calls libm's ``exp``; numpy's ``np.exp`` dispatches to SIMD code (AVX-512 on
     some CPUs) whose last bit can differ. For the few joints of a step, the scalar loop keeps the Python path
     bit-identical to the kernel on every CPU."""
-    for i in range(x.shape[0]):
-        x[i] = math.exp(x[i])
+    if x.dtype != np.float64:
+        raise TypeError(f"libm_exp works in place on float64 arrays, got {x.dtype}")
+    flat = x.reshape(-1)
+    for i in range(flat.shape[0]):
+        flat[i] = math.exp(flat[i])
     return x
 
 
-def libm_pow(base: np.ndarray, exponent: np.ndarray) -> np.ndarray:
-    """``base ** exponent`` elementwise with the C library's ``pow`` (see :func:`libm_exp`)."""
-    return np.array([math.pow(float(b), float(e)) for b, e in zip(base, exponent)], dtype=float)
+def libm_pow(base, exponent) -> np.ndarray:
+    """``base ** exponent`` elementwise (numpy broadcasting) with the C library's ``pow`` (see :func:`libm_exp`);
+    where C's pow has no real value (a negative base to a fractional power) the result is NaN, as numpy's."""
+    b, e = np.broadcast_arrays(np.asarray(base, dtype=float), np.asarray(exponent, dtype=float))
+    out = np.empty(b.shape)
+    of = out.reshape(-1)
+    for i, (x, y) in enumerate(zip(b.reshape(-1), e.reshape(-1))):
+        try:
+            of[i] = math.pow(float(x), float(y))
+        except ValueError:  # a negative base to a fractional power (also 0 to a negative power)
+            of[i] = math.inf if x == 0.0 else math.nan
+        except OverflowError:
+            of[i] = math.inf
+    return out
 
 
 __all__ = ["friction_torque", "dry_friction_bound", "joint_reaction_force_n", "pin_radius_from_geometry",

@@ -158,8 +158,11 @@ def split_hyperparams(hp: dict, algo: str) -> dict:
         name = hp["replay_buffer_class"]
         import stable_baselines3 as sb3
 
-        if not hasattr(sb3, name):
-            raise SystemExit(f"replay_buffer_class {name!r} is not a stable_baselines3 class")
+        from stable_baselines3.common.buffers import ReplayBuffer
+
+        cls = getattr(sb3, name, None)
+        if not (isinstance(cls, type) and issubclass(cls, ReplayBuffer)):
+            raise SystemExit(f"replay_buffer_class {name!r} is not a stable_baselines3 replay buffer")
         hp["replay_buffer_class"] = getattr(sb3, name)
     for key in ("learning_rate", "clip_range", "clip_range_vf"):
         if key in hp:
@@ -512,7 +515,7 @@ def main(argv: list[str] | None = None) -> Path:
     notes = shrink_for_smoke(parts, algo, parts["env_kwargs"].get("max_episode_steps", gym.spec(args.env).max_episode_steps))
     n_envs, total = parts["n_envs"], parts["n_timesteps"]
     eval_episodes = args.eval_episodes
-    if notes and eval_episodes > SMOKE_EVAL_EPISODES:
+    if any("(HER" not in n for n in notes) and eval_episodes > SMOKE_EVAL_EPISODES:  # a smoke run, not a HER start
         eval_episodes = SMOKE_EVAL_EPISODES
         notes.append(f"eval episodes {args.eval_episodes} -> {eval_episodes} (smoke run)")
 

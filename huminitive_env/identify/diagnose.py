@@ -562,7 +562,9 @@ def _order_equivalents(results: list[Candidate], base_r, test, w) -> list[Candid
     group = [top] + eq
     js = set().union(*[set(c.joints) for c in group])
     order = {n: i for i, n in enumerate(DEFAULT_CANDIDATES)}
-    best = min(group, key=lambda c: (_n_on_joints(c, js), order.get(c.effect, len(order))))
+    # a top the simulation ranked ahead of its neighbour keeps its place; else the fewest parameters, then the library
+    best = top if "neighbour" in top.evidence else \
+        min(group, key=lambda c: (_n_on_joints(c, js), order.get(c.effect, len(order))))
     for c in group:
         c.equivalent = [o.effect for o in group if o is not c]
     if best is not top:

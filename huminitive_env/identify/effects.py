@@ -1026,6 +1026,9 @@ BACKLASH_CONTACT_SUBSTEPS = 8
 """Backlash contact: as stiff as 8 physics steps per sample resolve (solref time constant 2.5 h, h = dt / 8)."""
 RIGID_GAP_RAD = 1e-6
 """A backlash gap below 1e-6 rad (finer than any encoder) is a rigid transmission."""
+ROTOR_MAX_ADDED_FRAC = 0.01
+"""A rotor may be made heavier for the step by at most 1 % of the link's inertia (that much inertia is added to the
+motion below the resonance); a transmission that would need more is simulated rigid."""
 
 
 def _resolved_rotor(ctx, joint: str, rotor_inertia: float, stiffness: float) -> float | None:
@@ -1034,16 +1037,19 @@ def _resolved_rotor(ctx, joint: str, rotor_inertia: float, stiffness: float) -> 
 
     The coupled resonance is ``omega^2 = k (1/J_r + 1/J_link)``. A fitted rotor lighter than the step resolves
     (often 0: a massless rotor) is raised to the lightest one with ``omega h <= ROTOR_OMEGA_H`` at
-    ``ROTOR_MAX_SUBSTEPS`` steps per sample; its resonance then lies far above the data's bandwidth, so the motion
-    in the data's band is unchanged. A spring so stiff that even a rotor of 10 % of the link's inertia cannot be
-    resolved deflects by less than the data can show: rigid."""
+    ``ROTOR_MAX_SUBSTEPS`` steps per sample, when that adds at most ``ROTOR_MAX_ADDED_FRAC`` (1 %) of the link's
+    inertia: the resonance then lies above the data's band and the motion below it gains at most that inertia. A
+    spring stiffer than that is simulated rigid (no spring, the fitted rotor as armature): its deflection is not
+    simulated, only the rotor's inertia."""
     jl = max(float(ctx.inertia_diag[joint]), 1e-12)
+    if not (math.isfinite(stiffness) and stiffness > 0):
+        return None
     omega_max = ROTOR_OMEGA_H * ROTOR_MAX_SUBSTEPS / float(ctx.dt)
     room = omega_max ** 2 / stiffness - 1.0 / jl
     if room <= 0:
         return None
     jr_min = 1.0 / room
-    if jr_min > max(rotor_inertia, 0.1 * jl):
+    if jr_min > rotor_inertia + ROTOR_MAX_ADDED_FRAC * jl:
         return None
     jr = max(rotor_inertia, jr_min, 1e-6)
     ctx.rotor_omega[joint] = math.sqrt(stiffness * (1.0 / jr + 1.0 / jl))
@@ -1066,6 +1072,10 @@ def _add_rotor(spec, ctx, joint: str, rotor_inertia: float, tag: str):
     parent = link.parent
     rb = parent.add_body(name=f"{tag}_rotor_{joint}", pos=list(link.pos), quat=list(link.quat),
                          mass=1e-4, inertia=[1e-8, 1e-8, 1e-8])
+    # MjSpec.to_xml drops an added body's explicit mass: a massless, collision-free marker geom of the same mass
+    # keeps the written file compilable (in memory the explicit inertial above is used)
+    rb.add_geom(name=f"{tag}_rotor_mass_{joint}", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[0.005, 0, 0], mass=1e-4,
+                contype=0, conaffinity=0, group=5)
     rname = f"{tag}_rotor_{joint}"
     rb.add_joint(name=rname, type=mujoco.mjtJoint.mjJNT_HINGE, axis=list(j.axis), pos=list(j.pos),
                  armature=float(max(rotor_inertia, 1e-6)))
@@ -1105,7 +1115,7 @@ class JointElasticity(Effect):
 
     def edit_spec(self, spec, ctx, p):
         for j, c, jr in zip(self.joints, p["compliance_rad_per_nm"], p["rotor_inertia_kgm2"]):
-            jr_sim = _resolved_rotor(ctx, j, jr, 1.0 / c) if c > 0 else None
+            jr_sim = _resolved_rotor(ctx, j, jr, 1.0 / c) if c > 1e-300 else None
             if jr_sim is None:  # no compliance, or too stiff to show at this rate: the rotor is armature
                 _add_armature(spec, j, jr)
                 continue
@@ -1155,12 +1165,12 @@ class Backlash(Effect):
             if gap <= RIGID_GAP_RAD:
                 _add_armature(spec, j, jr)
                 continue
-            # the contact when the gap closes: a MuJoCo limit whose time constant 16 steps per sample resolve; its
-            # stiffness J_eff / tc^2 then scales with the rotor, which is kept at >= 2 % of the link's inertia
+            # the contact when the gap closes: a MuJoCo limit with time constant 2.5 h at h = dt / 8; its stiffness
+            # J_eff / tc^2 scales with the rotor, which is kept at >= 1 % of the link's inertia (ROTOR_MAX_ADDED_FRAC)
             jl = float(ctx.inertia_diag[j])
-            jr = max(jr, 0.02 * jl, 1e-6)
+            jr = max(jr, ROTOR_MAX_ADDED_FRAC * jl, 1e-6)
             tc = 2.5 * float(ctx.dt) / BACKLASH_CONTACT_SUBSTEPS
-            ctx.rotor_omega[j] = 1.0 / tc
+            ctx.rotor_omega[j] = ROTOR_OMEGA_H * BACKLASH_CONTACT_SUBSTEPS / float(ctx.dt)  # -> exactly 8 substeps
             t = _add_rotor(spec, ctx, j, jr, "backlash")
             t.limited = mujoco.mjtLimited.mjLIMITED_TRUE
             t.range = [-float(gap), float(gap)]
