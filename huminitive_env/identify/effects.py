@@ -1056,6 +1056,12 @@ def _resolved_rotor(ctx, joint: str, rotor_inertia: float, stiffness: float) -> 
     return jr
 
 
+def resolving_step_s(ctx) -> float:
+    """The largest physics step [s] that resolves every transmission resonance built into ``ctx``
+    (``omega h <= ROTOR_OMEGA_H``); ``inf`` without one."""
+    return ROTOR_OMEGA_H / max(ctx.rotor_omega.values()) if ctx.rotor_omega else math.inf
+
+
 def _add_armature(spec, joint: str, inertia: float) -> None:
     """A rigid transmission's rotor: its inertia adds to the joint's armature."""
     if inertia > 0:
@@ -1070,10 +1076,9 @@ def _add_rotor(spec, ctx, joint: str, rotor_inertia: float, tag: str):
     j = spec.joint(joint)
     link = j.parent
     parent = link.parent
-    rb = parent.add_body(name=f"{tag}_rotor_{joint}", pos=list(link.pos), quat=list(link.quat),
-                         mass=1e-4, inertia=[1e-8, 1e-8, 1e-8])
-    # MjSpec.to_xml drops an added body's explicit mass: a massless, collision-free marker geom of the same mass
-    # keeps the written file compilable (in memory the explicit inertial above is used)
+    rb = parent.add_body(name=f"{tag}_rotor_{joint}", pos=list(link.pos), quat=list(link.quat))
+    # the rotor body's own mass (1e-4 kg) comes from a collision-free geom: MjSpec.to_xml drops an added body's
+    # explicit mass, and the written file would not compile (the rotor's inertia is its joint's armature)
     rb.add_geom(name=f"{tag}_rotor_mass_{joint}", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[0.005, 0, 0], mass=1e-4,
                 contype=0, conaffinity=0, group=5)
     rname = f"{tag}_rotor_{joint}"

@@ -335,11 +335,11 @@ class Model:
         """
         from huminitive_env.atomic import write_text_atomic
 
-        from huminitive_env.identify.effects import ROTOR_OMEGA_H
+        from huminitive_env.identify.effects import resolving_step_s
 
         spec, ctx = self.build_spec()
-        if ctx.rotor_omega:  # a transmission's resonance: the written model steps fast enough to resolve it
-            spec.option.timestep = min(float(spec.option.timestep), ROTOR_OMEGA_H / max(ctx.rotor_omega.values()))
+        # a transmission's resonance: the written model steps fast enough to resolve it
+        spec.option.timestep = min(float(spec.option.timestep), resolving_step_s(ctx))
         spec.compile()
         return write_text_atomic(path, spec.to_xml())
 

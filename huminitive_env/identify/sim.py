@@ -29,8 +29,8 @@ import mujoco
 import numpy as np
 
 from huminitive_env.friction import JointFrictionApplier
-from huminitive_env.identify.effects import (ROTOR_MAX_SUBSTEPS, ROTOR_OMEGA_H, actuated_by, add_friction_bounds,
-                                             passive_torque_of, sensed_by)
+from huminitive_env.identify.effects import (ROTOR_MAX_SUBSTEPS, actuated_by, add_friction_bounds, passive_torque_of,
+                                             resolving_step_s, sensed_by)
 from huminitive_env.identify.model import Model
 from huminitive_env.params import PIDGains
 from huminitive_env.pid import PID
@@ -135,8 +135,8 @@ class Plant:
         phys = float(model.ctx.model.opt.timestep)
         if substeps is None:
             substeps = max(1, int(round(dt / phys)))
-            if ctx.rotor_omega:  # a transmission resonance needs omega h <= ROTOR_OMEGA_H
-                need = math.ceil(max(ctx.rotor_omega.values()) * dt / ROTOR_OMEGA_H - 1e-9)
+            if ctx.rotor_omega:  # a transmission resonance needs a finer step
+                need = math.ceil(dt / resolving_step_s(ctx) - 1e-9)
                 substeps = max(substeps, min(need, ROTOR_MAX_SUBSTEPS))
         m.opt.timestep = dt / substeps
         self.substeps = substeps
