@@ -157,13 +157,12 @@ def split_hyperparams(hp: dict, algo: str) -> dict:
     if isinstance(hp.get("replay_buffer_class"), str):  # rl-zoo names it: HerReplayBuffer
         name = hp["replay_buffer_class"]
         import stable_baselines3 as sb3
-
         from stable_baselines3.common.buffers import ReplayBuffer
 
         cls = getattr(sb3, name, None)
         if not (isinstance(cls, type) and issubclass(cls, ReplayBuffer)):
             raise SystemExit(f"replay_buffer_class {name!r} is not a stable_baselines3 replay buffer")
-        hp["replay_buffer_class"] = getattr(sb3, name)
+        hp["replay_buffer_class"] = cls
     for key in ("learning_rate", "clip_range", "clip_range_vf"):
         if key in hp:
             hp[key] = schedule(hp[key])
