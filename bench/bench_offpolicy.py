@@ -4,7 +4,7 @@ Every configuration trains on this machine for a fixed number of environment ste
 warm-up (``learning_starts`` for the off-policy ones, one rollout for PPO) and reports env steps
 per second of wall time, learner included, and its ratio to PPO's rate measured in the same run:
 
-* ``ppo``: PPO on Huminitive-PickPlace-v0 with train/hyperparams/ppo.yml's optimiser settings
+* ``ppo``: PPO on Huminitive-PickPlace-v0 with train/hyperparams/ppo_residual.yml's optimiser settings
   (2 SubprocVecEnv workers, n_steps 1024, batch 256, 5 epochs, 2x128 networks), no wrappers;
 * ``sac_zoo`` / ``tqc_zoo``: SAC and TQC + HER on Huminitive-PickPlaceGoal-v0 with
   rl-baselines3-zoo's defaults for goal-conditioned manipulation (one env, train_freq 1,

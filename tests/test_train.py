@@ -20,7 +20,8 @@ pytest.importorskip("stable_baselines3")
 
 REPO = Path(__file__).resolve().parents[1]
 TRAIN = REPO / "train" / "train.py"
-PPO_YML = REPO / "train" / "hyperparams" / "ppo.yml"
+PPO_YML = REPO / "train" / "hyperparams" / "ppo.yml"                    # PPO from scratch (the default)
+RESIDUAL_YML = REPO / "train" / "hyperparams" / "ppo_residual.yml"      # the shipped residual policy
 ENV_ID = "Huminitive-PickPlace-v0"
 
 
@@ -63,12 +64,17 @@ def test_smoke_run_folder_holds_config_models_and_statistics(smoke_run):
     cfg = yaml.safe_load((run / "config.yml").read_text())
     assert cfg["env_id"] == ENV_ID and cfg["algo"] == "ppo" and cfg["n_timesteps"] == 256
     assert cfg["final_timesteps"] >= 256
-    assert cfg["hyperparams"]["n_envs"] == 2
+    assert cfg["hyperparams"]["n_envs"] == 4
     assert cfg["hyperparams"]["env_wrapper"] == yaml.safe_load(PPO_YML.read_text())[ENV_ID]["env_wrapper"]
+    # the from-scratch run's exploration aid: the baseline's reset steps are counted, apart from the agent's
+    assert cfg["baseline_start_steps"] > 0
     assert "--n-timesteps 256" in (run / "command.txt").read_text()
     with open(run / "eval_metrics.csv") as f:
         header, row = f.read().splitlines()[:2]
     assert header.startswith("timesteps,episodes,mean_reward,success_rate,cycle_time_s")
+    assert header.endswith(",baseline_start_steps,env_steps")
+    cols = dict(zip(header.split(","), row.split(",")))
+    assert int(cols["env_steps"]) == int(cols["timesteps"]) + int(cols["baseline_start_steps"])
 
 
 def test_resume_from_checkpoint(smoke_run, tmp_path):
@@ -88,11 +94,12 @@ def test_resume_from_checkpoint(smoke_run, tmp_path):
     assert train.resolve_resume(smoke_run)[0] == ckpt
 
 
-def test_hyperparams_parsing():
+@pytest.mark.parametrize("path,n_envs", [(PPO_YML, 4), (RESIDUAL_YML, 2)], ids=["scratch", "residual"])
+def test_hyperparams_parsing(path, n_envs):
     train = _train_module()
-    hp = train.read_hyperparams(PPO_YML, ENV_ID)
+    hp = train.read_hyperparams(path, ENV_ID)
     parts = train.split_hyperparams(hp, "ppo")
-    assert parts["n_envs"] == 2 and parts["n_timesteps"] >= 100_000
+    assert parts["n_envs"] == n_envs and parts["n_timesteps"] >= 100_000
     assert parts["normalize"]["norm_obs"] and parts["normalize"]["gamma"] == hp["gamma"]
     assert isinstance(parts["model_kwargs"]["policy_kwargs"], dict)
     assert callable(train.schedule("lin_3e-4")) and train.schedule("lin_3e-4")(0.5) == pytest.approx(1.5e-4)
@@ -121,25 +128,31 @@ eval(hp["policy_kwargs"], {"dict": dict})
 eval(hp["normalize"], {"dict": dict})
 obs, info = env.reset(seed=0)
 obs, r, term, trunc, info = env.step(env.action_space.sample() * 0)
-assert obs.shape == env.observation_space.shape and "is_success" in info and "train_reward_time" in info
+assert obs.shape == env.observation_space.shape and "is_success" in info
+if "ResidualBaselineWrapper" in str(hp["env_wrapper"]):
+    assert "train_reward_time" in info                # the residual policy's CycleTimeReward
+else:                                                 # from scratch: the env's own reward, nothing in between
+    assert "train_reward_time" not in info and "residual_action" not in info
 print("ok")
 """
 
 
-def test_rl_zoo_registration_path():
+@pytest.mark.parametrize("path", [PPO_YML, RESIDUAL_YML], ids=["scratch", "residual"])
+def test_rl_zoo_registration_path(path):
     """A fresh interpreter: importing the package by name registers the id with a string entry point."""
-    proc = subprocess.run([sys.executable, "-c", REGISTRATION_CHECK, str(PPO_YML)], cwd=REPO / "tests",
+    proc = subprocess.run([sys.executable, "-c", REGISTRATION_CHECK, str(path)], cwd=REPO / "tests",
                           env=_env(), capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0 and proc.stdout.strip().endswith("ok"), proc.stderr[-3000:]
 
 
-def test_rl_zoo_wrapper_loader_if_installed():
+@pytest.mark.parametrize("path", [PPO_YML, RESIDUAL_YML], ids=["scratch", "residual"])
+def test_rl_zoo_wrapper_loader_if_installed(path):
     utils = pytest.importorskip("rl_zoo3.utils")
     import gymnasium as gym
 
     import huminitive_env  # noqa: F401
 
-    hp = yaml.safe_load(PPO_YML.read_text())[ENV_ID]
+    hp = yaml.safe_load(path.read_text())[ENV_ID]
     wrap = utils.get_wrapper_class(hp)
     env = wrap(gym.make(ENV_ID))
     obs, _ = env.reset(seed=1)

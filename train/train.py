@@ -111,11 +111,16 @@ def schedule(value):
     return float(value) if isinstance(value, str) else value
 
 
-def wrapper_chain(spec) -> Callable | None:
-    """rl-zoo's ``env_wrapper`` (name, {name: kwargs}, or a list) as one callable."""
+def wrapper_chain(spec, training: bool = True) -> Callable | None:
+    """rl-zoo's ``env_wrapper`` (name, {name: kwargs}, or a list) as one callable.
+
+    ``training=False`` (the evaluation env) leaves out wrappers that mark themselves
+    ``training_only`` (exploration aids such as :class:`huminitive_env.rl.BaselineStartReset`):
+    the policy is evaluated from the env's own reset, acting alone.
+    """
     from huminitive_env.rl.policy import parse_wrappers
 
-    pairs = parse_wrappers(spec)
+    pairs = [(cls, kw) for cls, kw in parse_wrappers(spec) if training or not getattr(cls, "training_only", False)]
     if not pairs:
         return None
 
@@ -212,7 +217,7 @@ def _is_her(cls) -> bool:
 
 # ----------------------------------------------------------------------------- environments
 def make_env_fn(env_id: str, rank: int, env_kwargs: dict, wrap_spec, monitor_file: str | None,
-                gym_packages: tuple[str, ...]):
+                gym_packages: tuple[str, ...], training: bool = True):
     def _init():
         import gymnasium as gym
         from stable_baselines3.common.monitor import Monitor
@@ -222,7 +227,7 @@ def make_env_fn(env_id: str, rank: int, env_kwargs: dict, wrap_spec, monitor_fil
         for pkg in gym_packages:
             importlib.import_module(pkg)
         env = gym.make(env_id, **env_kwargs)
-        wrap = wrapper_chain(wrap_spec)
+        wrap = wrapper_chain(wrap_spec, training)
         if wrap is not None:
             env = wrap(env)
         # Monitor outermost: episode returns are those of the reward the agent is trained on.
@@ -231,11 +236,12 @@ def make_env_fn(env_id: str, rank: int, env_kwargs: dict, wrap_spec, monitor_fil
     return _init
 
 
-def build_vec_env(env_id, n, parts, seed, monitor_dir, vec_env: str, gym_packages, start_method: str | None = None):
+def build_vec_env(env_id, n, parts, seed, monitor_dir, vec_env: str, gym_packages, start_method: str | None = None,
+                  training: bool = True):
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
     fns = [make_env_fn(env_id, i, parts["env_kwargs"], parts["env_wrapper"],
-                       str(monitor_dir / str(i)) if monitor_dir else None, gym_packages) for i in range(n)]
+                       str(monitor_dir / str(i)) if monitor_dir else None, gym_packages, training) for i in range(n)]
     if vec_env == "subproc" and n > 1:
         # fork: workers start in milliseconds (no re-import of torch); they never run torch ops.
         venv = SubprocVecEnv(fns, start_method=start_method)
@@ -243,6 +249,14 @@ def build_vec_env(env_id, n, parts, seed, monitor_dir, vec_env: str, gym_package
         venv = DummyVecEnv(fns)
     venv.seed(seed)
     return venv
+
+
+def baseline_start_steps(venv) -> int:
+    """Env steps the exploration aid's baseline took in resets, summed over the training envs (0 without it)."""
+    try:
+        return int(sum(venv.get_attr("baseline_env_steps")))
+    except AttributeError:
+        return 0
 
 
 # ----------------------------------------------------------------------------- callbacks
@@ -306,6 +320,7 @@ def callbacks_module():
                 return
             succ = [r for r in rows if r["is_success"]]
             ct = float(np.mean([r["cycle_time"] for r in succ])) if succ else float("nan")
+            aid = baseline_start_steps(self.training_env)
             row = {
                 "timesteps": self.num_timesteps,
                 "episodes": len(rows),
@@ -313,6 +328,9 @@ def callbacks_module():
                 "success_rate": len(succ) / len(rows),
                 "cycle_time_s": ct,
                 "damage_rate": sum(bool(r["object_broken"] or r["object_bruised"]) for r in rows) / len(rows),
+                # agent steps + the exploration aid's baseline steps in resets: the honest env-step count
+                "baseline_start_steps": aid,
+                "env_steps": self.num_timesteps + aid,
             }
             if self.best_by == "task":
                 # success first, then no damage, then the shortest cycle (the comparison's metrics);
@@ -537,7 +555,7 @@ def main(argv: list[str] | None = None) -> Path:
     (run / "monitor").mkdir(exist_ok=True)
     start = args.start_method or ("fork" if "fork" in multiprocessing.get_all_start_methods() else None)
     venv = build_vec_env(args.env, n_envs, parts, args.seed, run / "monitor", args.vec_env, gym_packages, start)
-    eval_env = build_vec_env(args.env, 1, parts, args.seed + 10_000, None, "dummy", gym_packages)
+    eval_env = build_vec_env(args.env, 1, parts, args.seed + 10_000, None, "dummy", gym_packages, training=False)
     norm = parts["normalize"]
     if norm is not None:
         if resume_vn is not None:
@@ -600,7 +618,8 @@ def main(argv: list[str] | None = None) -> Path:
         config.update(trained_timesteps=int(model.num_timesteps) - already, final_timesteps=int(model.num_timesteps),
                       wall_time_s=round(wall, 1), interrupted=interrupted,
                       stopped_by_time_budget=bool(budget is not None and budget.stopped),
-                      steps_per_s=round((int(model.num_timesteps) - already) / max(wall, 1e-9), 1))
+                      steps_per_s=round((int(model.num_timesteps) - already) / max(wall, 1e-9), 1),
+                      baseline_start_steps=baseline_start_steps(venv))
         write_text_atomic(run / "config.yml", yaml.safe_dump(config, sort_keys=False))
         venv.close()
         eval_env.close()

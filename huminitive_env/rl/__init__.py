@@ -7,6 +7,8 @@
   phase progress, success, damage, pad force, energy); evaluation uses the env's own success.
 * :class:`PhysicsRandomization` -- joint friction and pad parameters drawn per episode
   (default +-30 %), the range the robustness evaluation uses; :func:`perturbed_physics`.
+* :class:`BaselineStartReset` -- exploration aid for from-scratch agents: some episodes start from
+  a state of the baseline's cycle (the baseline never acts once ``reset`` returns).
 * :class:`SB3Policy` -- a trained model (+ VecNormalize statistics + its run's wrapper
   config) as a policy on the *unwrapped* environment, for :mod:`huminitive_env.evaluation`.
 
@@ -14,11 +16,13 @@ All wrappers are importable by dotted name, as rl-baselines3-zoo's ``env_wrapper
 e.g. ``huminitive_env.rl.ResidualBaselineWrapper``.
 """
 
+from huminitive_env.rl.demo_starts import BaselineStartReset
 from huminitive_env.rl.physics import PhysicsRandomization, perturbed_physics, scaled_fingers
 from huminitive_env.rl.residual import DEFAULT_SCALE, RESIDUAL_FEATURES, ResidualBaselineWrapper, ResidualController
 from huminitive_env.rl.reward import CycleTimeReward
 
 __all__ = [
+    "BaselineStartReset",
     "ResidualBaselineWrapper",
     "ResidualController",
     "RESIDUAL_FEATURES",

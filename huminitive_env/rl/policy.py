@@ -24,14 +24,16 @@ from typing import Any
 import numpy as np
 import yaml
 
+from huminitive_env.rl.demo_starts import BaselineStartReset
 from huminitive_env.rl.physics import PhysicsRandomization
 from huminitive_env.rl.residual import ResidualBaselineWrapper, ResidualController
 from huminitive_env.rl.reward import CycleTimeReward
 
 __all__ = ["SB3Policy", "load_policy", "load_config", "find_vecnormalize", "find_config", "parse_wrappers"]
 
-ACT_ONLY_WRAPPERS = (CycleTimeReward, PhysicsRandomization)
-"""Wrappers that change rewards or physics but not how the policy maps observations to actions."""
+ACT_ONLY_WRAPPERS = (CycleTimeReward, PhysicsRandomization, BaselineStartReset)
+"""Wrappers that change rewards, physics or where episodes start, but not how the policy maps
+observations to actions (evaluation leaves them out)."""
 EVAL_ENV_KEYS = ("control_mode", "frame_skip", "max_joint_delta")
 """Keys of a run's env_kwargs that evaluation must reproduce (the object and physics it sets itself)."""
 
@@ -108,6 +110,8 @@ def _algo_class(model_path: Path, algo: str | None):
     import stable_baselines3 as sb3
 
     if algo:
+        if algo.lower() in ("tqc", "qrdqn", "trpo", "ars"):  # sb3-contrib's algorithms
+            return getattr(importlib.import_module("sb3_contrib"), algo.upper())
         return getattr(sb3, algo.upper())
     with zipfile.ZipFile(model_path) as z:
         data = json.loads(z.read("data"))

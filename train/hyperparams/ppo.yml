@@ -1,36 +1,25 @@
-# PPO hyperparameters, rl-baselines3-zoo format (keyed by env id). Read by train/train.py and by
+# PPO from scratch, rl-baselines3-zoo format (keyed by env id): no baseline anywhere in the action
+# path. Read by train/train.py (the default --algo ppo file) and by
 #   python -m rl_zoo3.train --algo ppo --env Huminitive-PickPlace-v0 --gym-packages huminitive_env -conf train/hyperparams/ppo.yml
+# The shipped residual policy's settings are in ppo_residual.yml.
 #
-# The shipped policy is a *residual* policy on top of the PID baseline (docs/training.md):
-# env_action = baseline_action + scale * residual; the baseline's state machine runs in
-# huminitive_env.rl.ResidualBaselineWrapper. Training uses CycleTimeReward (finish sooner, no
-# damage; waypoint shaping is potential-based) and physics randomised by +-30 % (joint friction,
-# pad Ks/Rd/Rf/mu) every 4 episodes;
-# the evaluation (eval/evaluate.py) uses the env's own is_success on the plain env.
+# The reward is the env's own dense reward (potential-based stage shaping, success +50, damage
+# -100, gamma 0.99 = the agent's discount, so the shaping leaves the optimal policy unchanged).
+# Exploration aid (docs/training.md): huminitive_env.rl.BaselineStartReset starts half of the
+# training episodes after k ~ U{1..400} steps of the PID baseline (Popov et al. 2017: starts along
+# a demonstration). The trained policy acts alone; it is evaluated from the env's own reset.
 Huminitive-PickPlace-v0:
-  n_envs: 2
-  n_timesteps: !!float 2e6
+  n_envs: 4
+  n_timesteps: !!float 3e6
   policy: 'MlpPolicy'
   normalize: "dict(norm_obs=True, norm_reward=True)"
   env_kwargs:
     object: random
   env_wrapper:
-    - huminitive_env.rl.PhysicsRandomization:
-        friction_range: [0.7, 1.3]
-        pad_range: [0.7, 1.3]
-        every: 4
-    - huminitive_env.rl.ResidualBaselineWrapper:
-        scale: [0.5, 0.5, 0.5, 0.5, 0.15]
-    - huminitive_env.rl.CycleTimeReward:
-        time_penalty: 0.02
-        phase_bonus: 1.0
-        success_bonus: 10.0
-        damage_penalty: 20.0
-        force_weight: 0.1
-        energy_weight: 0.01
-        waypoint_weight: 10.0
-        gamma: 0.99
-  n_steps: 1024
+    - huminitive_env.rl.BaselineStartReset:
+        probability: 0.5
+        max_start_steps: 400
+  n_steps: 512
   batch_size: 256
   n_epochs: 5
   gamma: 0.99
@@ -40,5 +29,4 @@ Huminitive-PickPlace-v0:
   ent_coef: 0.0
   vf_coef: 0.5
   max_grad_norm: 0.5
-  target_kl: 0.03
-  policy_kwargs: "dict(log_std_init=-2.0, ortho_init=True, net_arch=dict(pi=[128, 128], vf=[128, 128]))"
+  policy_kwargs: "dict(log_std_init=-1.0, ortho_init=True, net_arch=dict(pi=[256, 256], vf=[256, 256]))"
