@@ -12,6 +12,7 @@ import pytest
 import huminitive_env  # noqa: F401
 from huminitive_env.baseline import PIDBaselinePolicy
 from huminitive_env.rl import BaselineStartReset
+from huminitive_env.rl.demo_starts import START_PHASES
 
 ENV_ID = "Huminitive-PickPlace-v0"
 
@@ -35,10 +36,11 @@ def test_probability_zero_is_the_plain_reset():
 
 
 def test_start_is_the_baseline_state_after_k_steps_bit_for_bit():
-    env = BaselineStartReset(gym.make(ENV_ID, object="random"), probability=1.0, max_start_steps=60)
+    env = BaselineStartReset(gym.make(ENV_ID, object="random"), probability=1.0, phases=("descend",),
+                             max_offset_steps=5)
     obs, info = env.reset(seed=5)
     k = info["baseline_start_steps"]
-    assert 1 <= k <= 60 and env.baseline_env_steps == k
+    assert k >= 1 and env.baseline_env_steps == k and info["baseline_start_phase"] == "descend"
     assert np.array_equal(obs, _plain_after(5, k))
     # the baseline's steps count against the episode's 600-step limit: the agent has 600 - k left
     n = 0
@@ -50,33 +52,38 @@ def test_start_is_the_baseline_state_after_k_steps_bit_for_bit():
     assert truncated and not terminated and n == 600 - k
 
 
-def test_same_seed_same_start_and_the_draws_cover_the_cycle():
-    a = BaselineStartReset(gym.make(ENV_ID, object="random"), probability=0.5)
-    b = BaselineStartReset(gym.make(ENV_ID, object="random"), probability=0.5)
-    ks = []
-    for seed in range(12):
+def test_same_seed_same_start_and_every_phase_is_drawn():
+    a = BaselineStartReset(gym.make(ENV_ID, object="random"), probability=0.75)
+    b = BaselineStartReset(gym.make(ENV_ID, object="random"), probability=0.75)
+    ks, phases = [], set()
+    for seed in range(40):
         oa, ia = a.reset(seed=seed)
         ob, ib = b.reset(seed=seed)
         assert np.array_equal(oa, ob) and ia["baseline_start_steps"] == ib["baseline_start_steps"]
         ks.append(ia["baseline_start_steps"])
-    assert 0 in ks and any(k > 0 for k in ks), ks          # both kinds of start at p = 0.5
+        phases.add(ia["baseline_start_phase"])
+    assert phases == {"", *START_PHASES}, phases       # plain starts and every phase
     assert a.baseline_env_steps == sum(ks)
-    # a late start begins further along the task: the dense reward's potential has risen by more
-    # than the reach term can give (the object is held, lifted or on its way)
-    late = BaselineStartReset(gym.make(ENV_ID, object="egg"), probability=1.0, max_start_steps=300)
-    plain = gym.make(ENV_ID, object="egg")
-    for seed in range(40):
-        _, info = late.reset(seed=seed)
-        if info["baseline_start_steps"] >= 250:
-            break
-    assert info["baseline_start_steps"] >= 250
-    _, i0 = plain.reset(seed=seed)
-    assert info["potential"] > i0["potential"] + 1.0, (info["potential"], i0["potential"])
+
+
+def test_a_release_start_succeeds_when_the_hand_opens_and_fails_when_it_holds():
+    """The state handed over in "release" is the one where opening the hand finishes the task."""
+    env = BaselineStartReset(gym.make(ENV_ID, object="random"), probability=1.0, phases=("release",))
+    for seed in range(4):
+        _, info = env.reset(seed=seed)
+        assert info["baseline_start_phase"] == "release" and info["potential"] > 4.0
+        for grip, should_succeed in ((-1.0, True), (1.0, False)):
+            env.reset(seed=seed)
+            for _ in range(10):
+                _, _, terminated, _, step_info = env.step(np.array([0, 0, 0, 0, grip], np.float32))
+                if terminated:
+                    break
+            assert bool(step_info["is_success"]) is should_succeed, (seed, grip)
 
 
 def test_goal_env_start_matches_its_flat_twin():
     env = BaselineStartReset(gym.make("Huminitive-PickPlaceGoal-v0", object="random"), probability=1.0,
-                             max_start_steps=40)
+                             phases=("grasp",))
     obs, info = env.reset(seed=8)
     ref = _plain_after(8, info["baseline_start_steps"], "Huminitive-PickPlaceGoal-v0")
     assert set(obs) == {"observation", "achieved_goal", "desired_goal"}
@@ -84,8 +91,9 @@ def test_goal_env_start_matches_its_flat_twin():
         assert np.array_equal(obs[key], ref[key]), key
 
 
-@pytest.mark.parametrize("kwargs", [dict(probability=1.5), dict(probability=-0.1), dict(max_start_steps=0),
-                                    dict(max_start_steps=2.5), dict(max_start_steps=True)])
+@pytest.mark.parametrize("kwargs", [dict(probability=1.5), dict(probability=-0.1), dict(max_offset_steps=-1),
+                                    dict(max_offset_steps=2.5), dict(max_offset_steps=True), dict(phases=()),
+                                    dict(phases=("hover",)), dict(phases=("done",))])
 def test_impossible_parameters_raise(kwargs):
     with pytest.raises(ValueError):
         BaselineStartReset(gym.make(ENV_ID), **kwargs)

@@ -4,64 +4,81 @@ A from-scratch agent on Huminitive-PickPlace-v0 must find grasp, lift, transport
 release by itself before it sees a single success. :class:`BaselineStartReset` shortens that
 search the way Popov et al. (2017, "Data-efficient deep reinforcement learning for dexterous
 manipulation") and Salimans and Chen (2018, "Learning Montezuma's Revenge from a single
-demonstration") do: with probability ``probability`` a reset runs the PID baseline for a random
-number of steps, k ~ U{1, ..., max_start_steps}, and hands the agent that state. Starts late in
-the cycle teach the release and the place, earlier ones the carry and the grasp; the other
-episodes start at the env's own reset, where the trained policy is evaluated (it acts alone there:
-the baseline never acts after ``reset`` returns).
+demonstration") do: with probability ``probability`` a reset runs the PID baseline into one of
+its phases, drawn uniformly from ``phases``, plus m ~ U{0..max_offset_steps} further steps while
+that phase lasts, and hands the agent that state. Starts late in the cycle teach the release and
+the place, earlier ones the carry and the grasp; the other episodes start at the env's own reset,
+where the trained policy is evaluated (it acts alone there: the baseline never acts after
+``reset`` returns).
+
+Drawing the phase, not the time, matters: the release takes the baseline 1-2 steps of a
+~330-step cycle, so starts uniform in time almost never hand the agent the one state where
+opening the hand succeeds (measured: three PPO seeds, 130k steps each, 0 successes in training).
 
 The baseline's steps are real env steps (they pass through every wrapper inside this one, the
 ``TimeLimit`` too, so a start after k steps leaves 600 - k steps of episode). They are not
 transitions the agent learns from, and an honest step count adds them:
-:attr:`BaselineStartReset.baseline_env_steps` counts them, and ``info["baseline_start_steps"]`` of
-each reset says how many the episode began with (0 for a plain start).
+:attr:`BaselineStartReset.baseline_env_steps` counts them, and ``info["baseline_start_steps"]`` and
+``info["baseline_start_phase"]`` of each reset say how the episode began (0 and "" for a plain
+start).
 """
 
 from __future__ import annotations
 
-from typing import Mapping
+from typing import Mapping, Sequence
 
 import gymnasium as gym
 import numpy as np
 
-from huminitive_env.baseline import PIDBaselinePolicy
+from huminitive_env.baseline import PHASES, PIDBaselinePolicy
 
-__all__ = ["BaselineStartReset", "DEFAULT_MAX_START_STEPS"]
+__all__ = ["BaselineStartReset", "START_PHASES"]
 
-DEFAULT_MAX_START_STEPS = 400
-"""Longest baseline prefix [env steps]: the baseline's cycle takes 310-390 steps (egg and tomato)."""
+START_PHASES = ("descend", "grasp", "lift", "transport", "lower", "release")
+"""The baseline phases an episode may start in (its approach is the env's own start)."""
 
 
 class BaselineStartReset(gym.Wrapper):
-    """With probability ``probability``, start the episode after k ~ U{1..max_start_steps} baseline steps.
+    """With probability ``probability``, start the episode inside a baseline phase drawn from ``phases``.
 
     Args:
         env: Huminitive-PickPlace-v0 or Huminitive-PickPlaceGoal-v0 (``control_mode="joint_delta"``),
             with its ``TimeLimit``.
         probability: chance that a reset starts from a baseline state, in [0, 1].
-        max_start_steps: longest baseline prefix [env steps], >= 1. A prefix that reaches the end
-            of the baseline's episode (success, damage or truncation) is discarded and the episode
-            starts plainly.
+        phases: baseline phases to start in (names of :data:`huminitive_env.baseline.PHASES`), each
+            drawn with equal chance.
+        max_offset_steps: the start is m ~ U{0..max_offset_steps} steps into the phase (fewer if
+            the phase ends sooner; always 0 for ``release``, which the baseline finishes in 1-2
+            steps) [env steps], >= 0.
 
-    The draws come from the wrapper's own generator, seeded from ``reset(seed=...)``, so a seeded
-    reset gives the same start bit for bit and the env's own draws are untouched.
+    A prefix that ends the baseline's episode (success, damage or truncation) is discarded and the
+    episode starts plainly. The draws come from the wrapper's own generator, seeded from
+    ``reset(seed=...)``, so a seeded reset gives the same start bit for bit and the env's own
+    draws are untouched.
     """
 
     training_only = True
     """``train/train.py`` leaves this wrapper out of the evaluation env (the policy acts alone there)."""
 
-    def __init__(self, env: gym.Env, probability: float = 0.5, max_start_steps: int = DEFAULT_MAX_START_STEPS):
+    def __init__(self, env: gym.Env, probability: float = 0.75, phases: Sequence[str] = START_PHASES,
+                 max_offset_steps: int = 40):
         super().__init__(env)
         probability = float(probability)
         if not 0.0 <= probability <= 1.0:
             raise ValueError(f"probability must be in [0, 1], got {probability!r}")
-        if isinstance(max_start_steps, bool) or not isinstance(max_start_steps, (int, np.integer)) or max_start_steps < 1:
-            raise ValueError(f"max_start_steps must be an int >= 1 [env steps], got {max_start_steps!r}")
+        phases = tuple(phases)
+        unknown = [p for p in phases if p not in PHASES or p == "done"]
+        if not phases or unknown:
+            raise ValueError(f"phases must name baseline phases {PHASES[:-1]}, got {phases!r}")
+        if isinstance(max_offset_steps, bool) or not isinstance(max_offset_steps, (int, np.integer)) \
+                or max_offset_steps < 0:
+            raise ValueError(f"max_offset_steps must be an int >= 0 [env steps], got {max_offset_steps!r}")
         base = env.unwrapped
         if getattr(base, "control_mode", "joint_delta") != "joint_delta":
             raise ValueError("BaselineStartReset needs control_mode='joint_delta' (the baseline's action space)")
         self.probability = probability
-        self.max_start_steps = int(max_start_steps)
+        self.phases = phases
+        self.max_offset_steps = int(max_offset_steps)
         self.baseline = PIDBaselinePolicy(max_joint_delta=getattr(base, "max_joint_delta", 0.04))
         self.baseline_env_steps = 0
         """Env steps the baseline has taken in resets so far [steps] (not agent transitions)."""
@@ -76,14 +93,24 @@ class BaselineStartReset(gym.Wrapper):
         if seed is not None or self._rng is None:
             self._rng = np.random.default_rng(None if seed is None else [int(seed), 0xB5E])
         obs, info = self.env.reset(seed=seed, options=options)
-        k = int(self._rng.integers(1, self.max_start_steps + 1)) if self._rng.random() < self.probability else 0
-        if k == 0:
-            return obs, dict(info, baseline_start_steps=0)
+        if self._rng.random() >= self.probability:
+            return obs, dict(info, baseline_start_steps=0, baseline_start_phase="")
+        phase = self.phases[int(self._rng.integers(len(self.phases)))]
+        offset = int(self._rng.integers(self.max_offset_steps + 1))
+        if phase == "release":  # the baseline's release succeeds within 1-2 steps: start at its first
+            offset = 0
+        target = PHASES.index(phase)
         self.baseline.reset()
-        for _ in range(k):
+        k = 0
+        while True:
+            now = PHASES.index(self.baseline.phase)
+            if now > target or (now == target and offset == 0):
+                break
+            offset -= now == target
             obs, _, terminated, truncated, info = self.env.step(self.baseline.act(self._flat(obs)))
+            k += 1
             self.baseline_env_steps += 1
             if terminated or truncated:  # the cycle ended inside the prefix: start plainly instead
                 obs, info = self.env.reset(options=options)
-                return obs, dict(info, baseline_start_steps=0)
-        return obs, dict(info, baseline_start_steps=k)
+                return obs, dict(info, baseline_start_steps=0, baseline_start_phase="")
+        return obs, dict(info, baseline_start_steps=k, baseline_start_phase=self.baseline.phase)

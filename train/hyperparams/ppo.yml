@@ -5,9 +5,12 @@
 #
 # The reward is the env's own dense reward (potential-based stage shaping, success +50, damage
 # -100, gamma 0.99 = the agent's discount, so the shaping leaves the optimal policy unchanged).
-# Exploration aid (docs/training.md): huminitive_env.rl.BaselineStartReset starts half of the
-# training episodes after k ~ U{1..400} steps of the PID baseline (Popov et al. 2017: starts along
-# a demonstration). The trained policy acts alone; it is evaluated from the env's own reset.
+# Exploration aid (docs/training.md): huminitive_env.rl.BaselineStartReset starts 3/4 of the
+# training episodes inside a phase of the PID baseline's cycle (descend, grasp, lift, transport,
+# lower or release, equally likely, up to 40 steps into it; Popov et al. 2017: starts along a
+# demonstration). The trained policy acts alone; it is evaluated from the env's own reset.
+# log_std_init -1.5 (std 0.22): at std 0.35 the joint-target random walk alone bruised or cracked
+# the object in 13 of 16 baseline starts within ~100 steps.
 Huminitive-PickPlace-v0:
   n_envs: 4
   n_timesteps: !!float 3e6
@@ -17,8 +20,8 @@ Huminitive-PickPlace-v0:
     object: random
   env_wrapper:
     - huminitive_env.rl.BaselineStartReset:
-        probability: 0.5
-        max_start_steps: 400
+        probability: 0.75
+        max_offset_steps: 40
   n_steps: 512
   batch_size: 256
   n_epochs: 5
@@ -29,4 +32,4 @@ Huminitive-PickPlace-v0:
   ent_coef: 0.0
   vf_coef: 0.5
   max_grad_norm: 0.5
-  policy_kwargs: "dict(log_std_init=-1.0, ortho_init=True, net_arch=dict(pi=[256, 256], vf=[256, 256]))"
+  policy_kwargs: "dict(log_std_init=-1.5, ortho_init=True, net_arch=dict(pi=[256, 256], vf=[256, 256]))"
