@@ -205,3 +205,42 @@ def test_tqc_her_smoke_run_from_scratch(tmp_path):
     action, _ = model.predict(obs, deterministic=True)
     assert env.action_space.contains(action)
     env.close()
+
+
+def test_initial_action_std_sets_a_fresh_policy_per_dimension_and_keeps_a_resumed_one():
+    import gymnasium as gym
+    import torch
+    from stable_baselines3 import PPO
+
+    import huminitive_env  # noqa: F401
+    from huminitive_env.rl.callbacks import InitialActionStd
+
+    model = PPO("MlpPolicy", gym.make(ENV_ID), n_steps=64, batch_size=64, device="cpu", seed=0)
+    cb = InitialActionStd([0.1, 0.2, 0.3, 0.4, 0.5])
+    cb.init_callback(model)
+    cb.on_training_start(locals(), globals())
+    assert torch.allclose(model.policy.log_std.exp(), torch.tensor([0.1, 0.2, 0.3, 0.4, 0.5]))
+    model.num_timesteps = 1000                      # a resumed model keeps its learned std
+    with torch.no_grad():
+        model.policy.log_std.fill_(0.0)
+    cb.on_training_start(locals(), globals())
+    assert torch.all(model.policy.log_std == 0.0)
+    with pytest.raises(ValueError, match="entries"):
+        model.num_timesteps = 0
+        bad = InitialActionStd([0.1, 0.2])
+        bad.init_callback(model)
+        bad.on_training_start(locals(), globals())
+    for std in ([], [0.1, -0.2], [float("nan")]):
+        with pytest.raises(ValueError, match="positive"):
+            InitialActionStd(std)
+
+
+def test_scratch_config_names_its_callback_as_rl_zoo_does(smoke_run):
+    """ppo.yml's `callback` entry is applied by train.py: the smoke run's policy starts from its std."""
+    from stable_baselines3 import PPO
+
+    hp = yaml.safe_load(PPO_YML.read_text())[ENV_ID]
+    (name, kwargs), = hp["callback"][0].items()
+    assert name == "huminitive_env.rl.callbacks.InitialActionStd"
+    std = PPO.load(smoke_run / "last_model.zip", device="cpu").policy.log_std.exp().detach().numpy()
+    np.testing.assert_allclose(std, kwargs["std"], rtol=0.05)  # one small update since

@@ -142,7 +142,8 @@ def split_hyperparams(hp: dict, algo: str) -> dict:
         "env_wrapper": hp.pop("env_wrapper", None),
         "normalize": hp.pop("normalize", False),
     }
-    for key in ("frame_stack", "vec_env_wrapper", "callback", "monitor_kwargs"):
+    out["callback"] = hp.pop("callback", None)
+    for key in ("frame_stack", "vec_env_wrapper", "monitor_kwargs"):
         if hp.get(key) is not None:
             raise SystemExit(f"hyperparameter {key!r} is not supported by train/train.py (use rl_zoo3 for it)")
         hp.pop(key, None)
@@ -577,7 +578,9 @@ def main(argv: list[str] | None = None) -> Path:
 
     SaveVecNormalize, TaskEvalCallback, EpisodeStats, WallTimeBudget = callbacks_module()
     remaining = max(0, total - already)
-    cbs = [EpisodeStats()]
+    from huminitive_env.rl.policy import parse_wrappers  # rl-zoo's callback entries have env_wrapper's form
+
+    cbs = [EpisodeStats()] + [cls(**kwargs) for cls, kwargs in parse_wrappers(parts["callback"])]
     budget = WallTimeBudget(args.time_budget_s) if args.time_budget_s > 0 else None
     if budget is not None:
         cbs.append(budget)

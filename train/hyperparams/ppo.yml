@@ -9,8 +9,10 @@
 # training episodes inside a phase of the PID baseline's cycle (descend, grasp, lift, transport,
 # lower or release, equally likely, up to 40 steps into it; Popov et al. 2017: starts along a
 # demonstration). The trained policy acts alone; it is evaluated from the env's own reset.
-# log_std_init -1.5 (std 0.22): at std 0.35 the joint-target random walk alone bruised or cracked
-# the object in 13 of 16 baseline starts within ~100 steps.
+# Exploration noise per action (huminitive_env.rl.callbacks.InitialActionStd, a zoo `callback`):
+# std 0.15 on the joint-target changes, 0.4 on the grip. One std for all five cannot serve both:
+# from release starts std 0.22 never opened the hand (0/12 successes), and std 0.5 on the grip
+# dropped and damaged the object in transport 12/12 (docs/training.md).
 Huminitive-PickPlace-v0:
   n_envs: 4
   n_timesteps: !!float 3e6
@@ -22,6 +24,9 @@ Huminitive-PickPlace-v0:
     - huminitive_env.rl.BaselineStartReset:
         probability: 0.75
         max_offset_steps: 40
+  callback:
+    - huminitive_env.rl.callbacks.InitialActionStd:
+        std: [0.15, 0.15, 0.15, 0.15, 0.4]
   n_steps: 512
   batch_size: 256
   n_epochs: 5
