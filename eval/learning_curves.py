@@ -48,7 +48,8 @@ def baseline_steps_at(run: Path, steps: np.ndarray) -> np.ndarray:
     path = run / "eval_metrics.csv"
     if not path.is_file():
         return np.zeros(len(steps))
-    rows = [r for r in csv.DictReader(open(path)) if r.get("baseline_start_steps") not in (None, "")]
+    with open(path, newline="") as f:
+        rows = [r for r in csv.DictReader(f) if r.get("baseline_start_steps") not in (None, "")]
     if not rows:
         return np.zeros(len(steps))
     t = np.array([0.0] + [float(r["timesteps"]) for r in rows])
@@ -63,11 +64,14 @@ def _job(job: dict) -> dict:
 
     import huminitive_env  # noqa: F401
     from huminitive_env.evaluation import run_episode
+    from huminitive_env.rl import BaselineStartReset
     from huminitive_env.rl.policy import load_policy
 
     torch.set_num_threads(1)
     pol = load_policy(job["model"], name=job["run"])
-    env = gym.make("Huminitive-PickPlace-v0", object=job["object"], **pol.env_kwargs)
+    env = gym.make(job["env_id"], object=job["object"], **pol.env_kwargs)
+    if job.get("start_phase"):  # diagnosis: the policy from a state inside a baseline phase
+        env = BaselineStartReset(env, probability=1.0, phases=(job["start_phase"],))
     res = [asdict(run_episode(env, pol, job["seed"] + i)) for i in range(job["episodes"])]
     env.close()
     return {**job, "success": sum(r["success"] for r in res), "broken": sum(r["broken"] for r in res),
@@ -108,9 +112,13 @@ def main(argv: list[str] | None = None) -> dict:
     p.add_argument("runs", nargs="+", type=Path, help="train/train.py run folders (one per seed)")
     p.add_argument("--episodes", type=int, default=20, help="episodes per object and checkpoint (default 20)")
     p.add_argument("--seed", type=int, default=5000, help="seed of the first episode (default 5000)")
-    p.add_argument("--out", type=Path, default=None, help="PNG of the curves (and a .csv beside it)")
+    p.add_argument("--out", type=Path, default=None,
+                   help="PNG of the curves and a .csv beside it (with --by-start-phase: the .csv only)")
     p.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1))
     p.add_argument("--json", action="store_true", help="print the rows as JSON on stdout")
+    p.add_argument("--by-start-phase", type=int, default=0, metavar="N",
+                   help="instead: each run's last model started inside each baseline phase (BaselineStartReset, "
+                        "N episodes per object and phase) and from the plain reset: which stages it has learned")
     args = p.parse_args(argv)
     if args.episodes < 1:
         raise SystemExit("--episodes must be >= 1")
@@ -121,11 +129,28 @@ def main(argv: list[str] | None = None) -> dict:
         cps = checkpoints(run)
         if not cps:
             raise SystemExit(f"{run} has no checkpoints/rl_model_<steps>_steps.zip")
+        env_id, final = "Huminitive-PickPlace-v0", None
+        if (run / "config.yml").is_file():
+            from huminitive_env.rl.policy import load_config
+
+            cfg = load_config(run / "config.yml")
+            env_id, final = cfg.get("env_id") or env_id, cfg.get("final_timesteps")
+        if env_id != "Huminitive-PickPlace-v0":
+            raise SystemExit(f"{run} trained on {env_id}: this script evaluates Huminitive-PickPlace-v0 policies")
+        if args.by_start_phase > 0:
+            from huminitive_env.rl.demo_starts import STARTABLE_PHASES
+
+            for phase in ("",) + STARTABLE_PHASES[1:]:
+                for obj in OBJECTS:
+                    jobs.append({"run": run.name, "env_id": env_id, "model": str(run / "last_model.zip"),
+                                 "timesteps": int(final or cps[-1][0]), "env_steps": 0, "object": obj, "start_phase": phase,
+                                 "episodes": args.by_start_phase, "seed": args.seed})
+            continue
         steps = np.array([s for s, _ in cps], dtype=float)
         aid = baseline_steps_at(run, steps)
         for (s, model), b in zip(cps, aid):
             for obj in OBJECTS:
-                jobs.append({"run": run.name, "model": str(model), "timesteps": s,
+                jobs.append({"run": run.name, "env_id": env_id, "model": str(model), "timesteps": s,
                              "env_steps": int(round(s + b)), "object": obj, "episodes": args.episodes,
                              "seed": args.seed})
     t0 = time.time()
@@ -136,18 +161,21 @@ def main(argv: list[str] | None = None) -> dict:
         rows = [_job(j) for j in jobs]
     if not args.json:
         for r in rows:
-            print(f"{r['run']:>14} {r['timesteps']:>9} {r['env_steps']:>9} {r['object']:>6}: success "
+            print(f"{r['run']:>14} {r['timesteps']:>9} {r['env_steps']:>9} {r.get('start_phase') or '-':>9} "
+                  f"{r['object']:>6}: success "
                   f"{r['success']}/{r['episodes']}, broken {r['broken']}, bruised {r['bruised']}", flush=True)
         print(f"{len(jobs)} evaluations in {time.time() - t0:.0f} s")
     if args.out is not None:
-        cols = ["run", "timesteps", "env_steps", "object", "episodes", "success", "broken", "bruised", "seed", "model"]
+        cols = ["run", "timesteps", "env_steps", "start_phase", "object", "episodes", "success", "broken", "bruised",
+                "seed", "model"]
         buf = io.StringIO()
         w = csv.DictWriter(buf, fieldnames=cols, extrasaction="ignore")
         w.writeheader()
         w.writerows(rows)
         write_text_atomic(args.out.with_suffix(".csv"), buf.getvalue())
-        plot(rows, args.out, f"{len(args.runs)} runs; {args.episodes} episodes per object and checkpoint, "
-                             f"seeds {args.seed}..{args.seed + args.episodes - 1}")
+        if not args.by_start_phase:
+            plot(rows, args.out, f"{len(args.runs)} runs; {args.episodes} episodes per object and checkpoint, "
+                                 f"seeds {args.seed}..{args.seed + args.episodes - 1}")
     if args.json:
         print(json.dumps(rows))
     return {"rows": rows}

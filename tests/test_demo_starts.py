@@ -40,7 +40,15 @@ def test_start_is_the_baseline_state_after_k_steps_bit_for_bit():
                              max_offset_steps=5)
     obs, info = env.reset(seed=5)
     k = info["baseline_start_steps"]
-    assert k >= 1 and env.baseline_env_steps == k and info["baseline_start_phase"] == "descend"
+    assert env.baseline_env_steps == k and info["baseline_start_phase"] == "descend"
+    # the baseline stepped by hand: the start lies 0..5 steps after it entered its descend phase
+    ref_env, pol = gym.make(ENV_ID, object="random"), PIDBaselinePolicy()
+    ref, _ = ref_env.reset(seed=5)
+    entry = 0
+    while pol.phase == "approach":
+        ref, *_ = ref_env.step(pol.act(ref))
+        entry += 1
+    assert entry <= k <= entry + 5, (entry, k)
     assert np.array_equal(obs, _plain_after(5, k))
     # the baseline's steps count against the episode's 600-step limit: the agent has 600 - k left
     n = 0
@@ -97,6 +105,26 @@ def test_goal_env_start_matches_its_flat_twin():
 def test_impossible_parameters_raise(kwargs):
     with pytest.raises(ValueError):
         BaselineStartReset(gym.make(ENV_ID), **kwargs)
+
+
+def test_a_prefix_that_ends_the_episode_is_discarded_for_a_plain_start():
+    env = BaselineStartReset(gym.make(ENV_ID, object="egg", max_episode_steps=60), probability=1.0, phases=("lower",))
+    obs, info = env.reset(seed=0)
+    assert info["baseline_start_discarded"] and info["baseline_start_steps"] == 0
+    assert env.baseline_env_steps == 60 and info["cycle_time"] == 0.0   # a fresh episode after 60 spent steps
+    assert np.allclose(obs[:4], gym.make(ENV_ID).reset(seed=0)[0][:4])  # the arm back at home
+
+
+def test_wrappers_it_cannot_drive_through_are_refused():
+    from huminitive_env.envs.pick_place import PickPlaceEnv
+    from huminitive_env.rl import ResidualBaselineWrapper
+
+    with pytest.raises(ValueError, match="before wrappers"):
+        BaselineStartReset(ResidualBaselineWrapper(gym.make(ENV_ID)))
+    with pytest.raises(ValueError, match="time limit"):
+        BaselineStartReset(PickPlaceEnv())
+    with pytest.raises(ValueError, match="phases"):
+        BaselineStartReset(gym.make(ENV_ID), phases=("retract",))
 
 
 def test_torque_mode_is_refused():

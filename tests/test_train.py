@@ -41,7 +41,7 @@ def _train_module():
 
 @pytest.fixture(scope="module")
 def smoke_run(tmp_path_factory) -> Path:
-    """The documented smoke command, verbatim (SubprocVecEnv on both workers), into a temp folder."""
+    """The documented smoke command, verbatim (ppo.yml's 4 SubprocVecEnv workers), into a temp folder."""
     logs = tmp_path_factory.mktemp("logs")
     cmd = [sys.executable, str(TRAIN), "--algo", "ppo", "--env", ENV_ID, "--n-timesteps", "256",
            "--log-folder", str(logs)]
@@ -244,3 +244,44 @@ def test_scratch_config_names_its_callback_as_rl_zoo_does(smoke_run):
     assert name == "huminitive_env.rl.callbacks.InitialActionStd"
     std = PPO.load(smoke_run / "last_model.zip", device="cpu").policy.log_std.exp().detach().numpy()
     np.testing.assert_allclose(std, kwargs["std"], rtol=0.05)  # one small update since
+
+
+def test_baseline_step_count_without_the_aid_keeps_subprocess_workers_alive():
+    """A run without BaselineStartReset (ppo_residual.yml on SubprocVecEnv) counts 0 and its workers live on."""
+    import gymnasium as gym
+    from stable_baselines3.common.vec_env import SubprocVecEnv
+
+    train = _train_module()
+    venv = SubprocVecEnv([lambda: gym.make("CartPole-v1")] * 2, start_method="fork")
+    try:
+        assert train.baseline_start_steps(venv) == 0 and train.baseline_start_steps(venv, 7) == 7
+        venv.reset()
+        venv.step(np.zeros(2, dtype=int))  # the workers still answer
+    finally:
+        venv.close()
+
+
+def _learning_curves_module():
+    spec = importlib.util.spec_from_file_location("huminitive_learning_curves", REPO / "eval" / "learning_curves.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_learning_curves_interpolate_the_aid_steps(tmp_path):
+    lc = _learning_curves_module()
+    (tmp_path / "eval_metrics.csv").write_text(
+        "timesteps,episodes,baseline_start_steps,env_steps\n100,2,40,140\n200,2,100,300\n")
+    got = lc.baseline_steps_at(tmp_path, np.array([0.0, 50.0, 150.0, 200.0, 300.0]))
+    np.testing.assert_allclose(got, [0.0, 20.0, 70.0, 100.0, 150.0])  # past the end: the run's mean rate
+    assert np.all(lc.baseline_steps_at(tmp_path / "none", np.array([10.0])) == 0)
+
+
+def test_learning_curves_of_the_smoke_run(smoke_run, tmp_path):
+    lc = _learning_curves_module()
+    out = tmp_path / "curves.png"
+    rows = lc.main([str(smoke_run), "--episodes", "1", "--workers", "1", "--out", str(out)])["rows"]
+    assert sorted(r["object"] for r in rows) == ["egg", "tomato"] and all(r["timesteps"] == 256 for r in rows)
+    assert all(r["env_steps"] > r["timesteps"] for r in rows)  # ppo.yml's baseline starts are counted
+    assert out.is_file() and out.with_suffix(".csv").is_file()
+    assert not list(tmp_path.glob(".*")), "temporary files left behind"

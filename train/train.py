@@ -252,12 +252,12 @@ def build_vec_env(env_id, n, parts, seed, monitor_dir, vec_env: str, gym_package
     return venv
 
 
-def baseline_start_steps(venv) -> int:
-    """Env steps the exploration aid's baseline took in resets, summed over the training envs (0 without it)."""
-    try:
-        return int(sum(venv.get_attr("baseline_env_steps")))
-    except AttributeError:
-        return 0
+def baseline_start_steps(venv, before: int = 0) -> int:
+    """Env steps the exploration aid's baseline took in resets, summed over the training envs (0 without it),
+    plus ``before`` (those of the run a resumed run continues)."""
+    if not venv.has_attr("baseline_env_steps"):  # asks the workers; get_attr would kill a SubprocVecEnv worker
+        return before
+    return before + int(sum(venv.get_attr("baseline_env_steps")))
 
 
 # ----------------------------------------------------------------------------- callbacks
@@ -281,7 +281,7 @@ def callbacks_module():
         """EvalCallback (env's is_success) + cycle time and damage, in TensorBoard and a CSV; also
         evaluates once at the end of training if the last periodic evaluation is older."""
 
-        def __init__(self, *args, metrics_csv: Path, best_by: str = "task", **kwargs):
+        def __init__(self, *args, metrics_csv: Path, best_by: str = "task", baseline_steps_before: int = 0, **kwargs):
             if best_by not in ("task", "reward"):
                 raise ValueError(f"best_by must be 'task' or 'reward', got {best_by!r}")
             self.best_by = best_by
@@ -289,6 +289,7 @@ def callbacks_module():
                 self._best_path = kwargs.pop("best_model_save_path", None)
                 self._on_new_best = kwargs.pop("callback_on_new_best", None)
             super().__init__(*args, **kwargs)
+            self.baseline_steps_before = int(baseline_steps_before)
             self.metrics_csv = metrics_csv
             self._rows: list[dict] = []
             self._last_eval_step = -1
@@ -321,7 +322,7 @@ def callbacks_module():
                 return
             succ = [r for r in rows if r["is_success"]]
             ct = float(np.mean([r["cycle_time"] for r in succ])) if succ else float("nan")
-            aid = baseline_start_steps(self.training_env)
+            aid = baseline_start_steps(self.training_env, self.baseline_steps_before)
             row = {
                 "timesteps": self.num_timesteps,
                 "episodes": len(rows),
@@ -567,6 +568,11 @@ def main(argv: list[str] | None = None) -> Path:
         eval_env = VecNormalize(eval_env, training=False, norm_obs=norm.get("norm_obs", True), norm_reward=False,
                                 clip_obs=norm.get("clip_obs", 10.0), gamma=norm.get("gamma", 0.99))
 
+    aid_before = 0  # a resumed run's env-step count continues from the run it resumes (that run's total: exact
+    # when resuming its last checkpoint, an overcount by the steps after the checkpoint otherwise)
+    if resume_cfg is not None:
+        with open(resume_cfg) as f:
+            aid_before = int((yaml.safe_load(f) or {}).get("baseline_start_steps") or 0)
     if resume_model is not None:
         model = cls.load(str(resume_model), env=venv, device=args.device)
         model.set_random_seed(args.seed)
@@ -591,6 +597,7 @@ def main(argv: list[str] | None = None) -> Path:
                                     callback_on_new_best=SaveVecNormalize(run / "best_vecnormalize.pkl")
                                     if norm is not None else None,
                                     metrics_csv=run / "eval_metrics.csv", best_by=args.best_by,
+                                    baseline_steps_before=aid_before,
                                     verbose=args.verbose))
     if args.save_freq > 0:
         cbs.append(CheckpointCallback(save_freq=max(1, min(args.save_freq, max(remaining, 1)) // n_envs),
@@ -622,7 +629,7 @@ def main(argv: list[str] | None = None) -> Path:
                       wall_time_s=round(wall, 1), interrupted=interrupted,
                       stopped_by_time_budget=bool(budget is not None and budget.stopped),
                       steps_per_s=round((int(model.num_timesteps) - already) / max(wall, 1e-9), 1),
-                      baseline_start_steps=baseline_start_steps(venv))
+                      baseline_start_steps=baseline_start_steps(venv, aid_before))
         write_text_atomic(run / "config.yml", yaml.safe_dump(config, sort_keys=False))
         venv.close()
         eval_env.close()

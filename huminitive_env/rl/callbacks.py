@@ -43,7 +43,7 @@ class InitialActionStd(BaseCallback):
 
     def _on_training_start(self) -> None:
         log_std = getattr(self.model.policy, "log_std", None)
-        if log_std is None:
+        if log_std is None or getattr(self.model.policy, "use_sde", False):
             raise ValueError(f"InitialActionStd needs a Gaussian policy with a log_std parameter "
                              f"({type(self.model.policy).__name__} has none; gSDE and SAC/TQC are not supported)")
         if tuple(log_std.shape) != self.std.shape:

@@ -11,16 +11,24 @@ the place, earlier ones the carry and the grasp; the other episodes start at the
 where the trained policy is evaluated (it acts alone there: the baseline never acts after
 ``reset`` returns).
 
-Drawing the phase, not the time, matters: the release takes the baseline 1-2 steps of a
-~330-step cycle, so starts uniform in time almost never hand the agent the one state where
-opening the hand succeeds (measured: three PPO seeds, 130k steps each, 0 successes in training).
+Drawing the phase, not the time, matters: once the baseline enters its release phase the task
+succeeds within 1-2 env steps of a ~330-step cycle, so starts uniform in time almost never hand
+the agent the one state where opening the hand succeeds (measured: three PPO seeds, 130k steps
+each, 0 successes in training).
 
 The baseline's steps are real env steps (they pass through every wrapper inside this one, the
 ``TimeLimit`` too, so a start after k steps leaves 600 - k steps of episode). They are not
 transitions the agent learns from, and an honest step count adds them:
 :attr:`BaselineStartReset.baseline_env_steps` counts them, and ``info["baseline_start_steps"]`` and
 ``info["baseline_start_phase"]`` of each reset say how the episode began (0 and "" for a plain
-start).
+start; ``info["baseline_start_discarded"]`` is True when a drawn prefix ended the baseline's
+episode and the episode started plainly instead). The env's own episode statistics
+(``cycle_time``, ``joint_energy``) count from its reset, so after a baseline start they include
+the prefix.
+
+Under rl-baselines3-zoo the wrapper sits outside the zoo's ``Monitor`` and in the zoo's
+evaluation env too, so the zoo's episode lengths, returns and evaluation include baseline
+starts; ``train/train.py`` puts ``Monitor`` outermost and leaves the wrapper out of evaluation.
 """
 
 from __future__ import annotations
@@ -35,7 +43,9 @@ from huminitive_env.baseline import PHASES, PIDBaselinePolicy
 __all__ = ["BaselineStartReset", "START_PHASES"]
 
 START_PHASES = ("descend", "grasp", "lift", "transport", "lower", "release")
-"""The baseline phases an episode may start in (its approach is the env's own start)."""
+"""The baseline phases an episode may start in by default (its approach is the env's own start)."""
+STARTABLE_PHASES = ("approach",) + START_PHASES
+"""Phases a start may be drawn in: the baseline's retract comes after the task's success."""
 
 
 class BaselineStartReset(gym.Wrapper):
@@ -43,10 +53,10 @@ class BaselineStartReset(gym.Wrapper):
 
     Args:
         env: Huminitive-PickPlace-v0 or Huminitive-PickPlaceGoal-v0 (``control_mode="joint_delta"``),
-            with its ``TimeLimit``.
-        probability: chance that a reset starts from a baseline state, in [0, 1].
-        phases: baseline phases to start in (names of :data:`huminitive_env.baseline.PHASES`), each
-            drawn with equal chance.
+            with its ``TimeLimit`` and no wrapper that changes its observation or action space.
+        probability: chance that a reset starts from a baseline state, in [0, 1] [-].
+        phases: baseline phases to start in (of :data:`STARTABLE_PHASES`), each drawn with equal
+            chance.
         max_offset_steps: the start is m ~ U{0..max_offset_steps} steps into the phase (fewer if
             the phase ends sooner; always 0 for ``release``, which the baseline finishes in 1-2
             steps) [env steps], >= 0.
@@ -67,15 +77,21 @@ class BaselineStartReset(gym.Wrapper):
         if not 0.0 <= probability <= 1.0:
             raise ValueError(f"probability must be in [0, 1], got {probability!r}")
         phases = tuple(phases)
-        unknown = [p for p in phases if p not in PHASES or p == "done"]
-        if not phases or unknown:
-            raise ValueError(f"phases must name baseline phases {PHASES[:-1]}, got {phases!r}")
+        if not phases or any(p not in STARTABLE_PHASES for p in phases):
+            raise ValueError(f"phases must name baseline phases of {STARTABLE_PHASES}, got {phases!r}")
         if isinstance(max_offset_steps, bool) or not isinstance(max_offset_steps, (int, np.integer)) \
                 or max_offset_steps < 0:
             raise ValueError(f"max_offset_steps must be an int >= 0 [env steps], got {max_offset_steps!r}")
         base = env.unwrapped
         if getattr(base, "control_mode", "joint_delta") != "joint_delta":
             raise ValueError("BaselineStartReset needs control_mode='joint_delta' (the baseline's action space)")
+        if env.action_space != base.action_space or env.observation_space != base.observation_space:
+            raise ValueError("BaselineStartReset drives the env with the baseline's actions and reads its observation: "
+                             "put it before wrappers that change the action or observation space")
+        self._max_prefix_steps = getattr(env.spec, "max_episode_steps", None) if env.spec is not None else None
+        if not self._max_prefix_steps:
+            raise ValueError("BaselineStartReset needs an env with a time limit (gym.make's max_episode_steps): "
+                             "the baseline's grasp and release phases wait without one")
         self.probability = probability
         self.phases = phases
         self.max_offset_steps = int(max_offset_steps)
@@ -93,8 +109,9 @@ class BaselineStartReset(gym.Wrapper):
         if seed is not None or self._rng is None:
             self._rng = np.random.default_rng(None if seed is None else [int(seed), 0xB5E])
         obs, info = self.env.reset(seed=seed, options=options)
+        plain = dict(baseline_start_steps=0, baseline_start_phase="", baseline_start_discarded=False)
         if self._rng.random() >= self.probability:
-            return obs, dict(info, baseline_start_steps=0, baseline_start_phase="")
+            return obs, dict(info, **plain)
         phase = self.phases[int(self._rng.integers(len(self.phases)))]
         offset = int(self._rng.integers(self.max_offset_steps + 1))
         if phase == "release":  # the baseline's release succeeds within 1-2 steps: start at its first
@@ -110,7 +127,8 @@ class BaselineStartReset(gym.Wrapper):
             obs, _, terminated, truncated, info = self.env.step(self.baseline.act(self._flat(obs)))
             k += 1
             self.baseline_env_steps += 1
-            if terminated or truncated:  # the cycle ended inside the prefix: start plainly instead
+            if terminated or truncated or k > self._max_prefix_steps:  # the cycle ended inside the prefix
                 obs, info = self.env.reset(options=options)
-                return obs, dict(info, baseline_start_steps=0, baseline_start_phase="")
-        return obs, dict(info, baseline_start_steps=k, baseline_start_phase=self.baseline.phase)
+                return obs, dict(info, **{**plain, "baseline_start_discarded": True})
+        return obs, dict(info, baseline_start_steps=k, baseline_start_phase=self.baseline.phase,
+                         baseline_start_discarded=False)

@@ -116,6 +116,9 @@ def _algo_class(model_path: Path, algo: str | None):
     with zipfile.ZipFile(model_path) as z:
         data = json.loads(z.read("data"))
     module = str(data.get("policy_class", {}).get("__module__", ""))
+    for name in ("tqc", "qrdqn", "trpo", "ars"):  # sb3-contrib's (rl-zoo configs name no algo)
+        if module.startswith(f"sb3_contrib.{name}."):
+            return getattr(importlib.import_module("sb3_contrib"), name.upper())
     for name in ("sac", "td3", "ddpg", "dqn"):
         if f".{name}." in module:
             return getattr(sb3, name.upper())

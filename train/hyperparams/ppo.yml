@@ -8,11 +8,15 @@
 # Exploration aid (docs/training.md): huminitive_env.rl.BaselineStartReset starts 3/4 of the
 # training episodes inside a phase of the PID baseline's cycle (descend, grasp, lift, transport,
 # lower or release, equally likely, up to 40 steps into it; Popov et al. 2017: starts along a
-# demonstration). The trained policy acts alone; it is evaluated from the env's own reset.
+# demonstration). The trained policy acts alone; train/train.py evaluates it from the env's own
+# reset (the wrapper is training_only). rl_zoo3 applies env_wrapper to its evaluation env as
+# well and wraps its Monitor inside it, so the zoo's evaluation and episode statistics include
+# baseline starts: judge a zoo run with eval/evaluate.py or eval/learning_curves.py.
 # Exploration noise per action (huminitive_env.rl.callbacks.InitialActionStd, a zoo `callback`):
 # std 0.15 on the joint-target changes, 0.4 on the grip. One std for all five cannot serve both:
 # from release starts std 0.22 never opened the hand (0/12 successes), and std 0.5 on the grip
-# dropped and damaged the object in transport 12/12 (docs/training.md).
+# dropped and damaged the object in transport 12/12 (docs/training.md). The callback overrides
+# log_std_init below, which only sets the shape SB3 builds.
 Huminitive-PickPlace-v0:
   n_envs: 4
   n_timesteps: !!float 3e6
