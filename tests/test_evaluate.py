@@ -22,6 +22,7 @@ from huminitive_env.evaluation import run_episode  # noqa: E402
 REPO = Path(__file__).resolve().parents[1]
 EVALUATE = REPO / "eval" / "evaluate.py"
 SHIPPED = REPO / "policies" / "ppo_residual"
+SCRATCH = REPO / "policies" / "ppo_scratch"
 ENV_ID = "Huminitive-PickPlace-v0"
 METRICS = ("episodes", "success_rate", "success_rate_ci95", "broken", "broken_rate", "broken_rate_ci95", "bruised",
            "bruised_rate", "bruised_rate_ci95", "cycle_time_s", "cycle_time_s_ci95", "placement_error_m",
@@ -48,15 +49,30 @@ def default_eval(tmp_path_factory):
 
 
 def test_shipped_policy_files():
-    for name in ("model.zip", "vecnormalize.pkl", "config.yml"):
-        assert (SHIPPED / name).is_file(), name
-    assert sum((SHIPPED / n).stat().st_size for n in ("model.zip", "vecnormalize.pkl")) < 2_000_000
+    for folder in (SHIPPED, SCRATCH):
+        for name in ("model.zip", "vecnormalize.pkl", "config.yml", "command.txt"):
+            assert (folder / name).is_file(), folder / name
+        assert sum((folder / n).stat().st_size for n in ("model.zip", "vecnormalize.pkl")) < 2_500_000, folder
+
+
+def test_scratch_policy_acts_alone():
+    """policies/ppo_scratch: no baseline in the action path, only training-only wrappers in its config."""
+    from huminitive_env.rl.policy import load_config, load_policy, parse_wrappers
+
+    pol = load_policy(SCRATCH / "model.zip")
+    assert pol.controller is None and pol.model.observation_space.shape == (59,)
+    wrappers = parse_wrappers(load_config(SCRATCH / "config.yml")["hyperparams"].get("env_wrapper"))
+    assert wrappers and all(getattr(cls, "training_only", False) for cls, _ in wrappers)
+    # on the plain env, deterministic: two runs of one seed are the same episode
+    env = gym.make(ENV_ID, object="egg")
+    a, b = run_episode(env, pol, seed=7), run_episode(env, load_policy(SCRATCH / "model.zip"), seed=7)
+    assert repr(a) == repr(b)  # field by field, bit for bit (repr round-trips floats; NaN == NaN here)
 
 
 def test_json_is_keyed_by_policy_then_object_then_metric(default_eval):
     data, _ = default_eval
     nominal = {k for k in data if "@" not in k}
-    assert nominal == {"pid_baseline", "ppo_residual"}
+    assert nominal == {"pid_baseline", "ppo_residual", "ppo_scratch"}
     conds = {"friction_x0.7", "pads_x0.7", "both_x0.7"}
     assert {k for k in data if "@" in k} == {f"{p}@{c}" for p in nominal for c in conds}
     for policy, per_object in data.items():
@@ -84,8 +100,8 @@ def test_outputs_written(default_eval):
     assert "| pid_baseline | egg |" in md and "Perturbed physics `pads_x0.7`" in md
     rows = (out / "summary.csv").read_text().splitlines()
     assert rows[0].startswith("condition,joint_friction_scale,pad_scale,policy,object,episodes,success_rate")
-    assert len(rows) == 1 + 4 * 2 * 2  # conditions x policies x objects
-    assert len((out / "episodes.csv").read_text().splitlines()) == 1 + 4 * 2 * 2 * 2  # ... x episodes
+    assert len(rows) == 1 + 4 * 3 * 2  # conditions x policies x objects
+    assert len((out / "episodes.csv").read_text().splitlines()) == 1 + 4 * 3 * 2 * 2  # ... x episodes
     assert not list(out.glob(".*")), "temporary files left behind"
 
 

@@ -23,10 +23,11 @@ class InitialActionStd(BaseCallback):
     SB3's ``log_std_init`` gives every action dimension the same std. On the pick-and-place
     env that cannot serve both kinds of action: the joint-target changes can explore with a
     small std (0.1 moves the targets by 4 mrad per step), while opening the hand needs the grip
-    action below -0.43 (0 N) where a fresh policy's mean gives 1.5 N. Measured from starts
-    inside the baseline's release phase (12 seeds, zero mean): std 0.22 on all five actions
-    succeeded 0 times, std (0.05 joints, 0.5 grip) 11 times; from its transport phase std 0.5 on
-    the grip dropped and damaged the object 12 times of 12, std 0.1 on the joints alone never.
+    action below -0.43 (0 N) where a fresh policy's mean gives 1.5 N. Measured with
+    ``eval/exploration_noise.py`` (zero-mean noise, 12 episodes per cell): from starts inside the
+    baseline's release phase std 0.22 on all five actions succeeded 0 times, std (0.05 joints,
+    0.5 grip) 11 times; from its transport phase std 0.5 on the grip dropped and damaged the
+    object 12 times of 12, std 0.1 on the joints with a still grip 0 times.
 
     Args:
         std: one std per action dimension (> 0) [-, in units of the action space].

@@ -13,9 +13,10 @@
 # well and wraps its Monitor inside it, so the zoo's evaluation and episode statistics include
 # baseline starts: judge a zoo run with eval/evaluate.py or eval/learning_curves.py.
 # Exploration noise per action (huminitive_env.rl.callbacks.InitialActionStd, a zoo `callback`):
-# std 0.15 on the joint-target changes, 0.4 on the grip. One std for all five cannot serve both:
-# from release starts std 0.22 never opened the hand (0/12 successes), and std 0.5 on the grip
-# dropped and damaged the object in transport 12/12 (docs/training.md). The callback overrides
+# std 0.15 on the joint-target changes, 0.4 on the grip. One std for all five cannot serve both
+# (python eval/exploration_noise.py, 12 episodes per cell): from release starts std 0.22 never
+# opened the hand (0/12 successes; 0.4 on the grip: 3/12), and std 0.5 on the grip dropped and
+# damaged the object in transport 12/12 (docs/training.md). The callback overrides
 # log_std_init below, which only sets the shape SB3 builds.
 Huminitive-PickPlace-v0:
   n_envs: 4
