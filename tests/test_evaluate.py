@@ -110,15 +110,12 @@ def test_zero_residual_is_the_baseline():
 
     env = gym.make(ENV_ID, object="tomato")
     base = run_episode(env, PIDBaselinePolicy(), seed=3)
-    w = ResidualBaselineWrapper(gym.make(ENV_ID, object="tomato"))
-    w.reset(seed=3)
-    steps = 0
-    while True:
-        _, _, term, trunc, info = w.step(np.zeros(5, np.float32))
-        steps += 1
-        if term or trunc:
-            break
-    assert (steps, info["cycle_time"], info["placement_error"]) == (base.steps, base.cycle_time_s,
+    class ZeroResidual:
+        def predict(self, obs, deterministic=True):
+            return np.zeros(5, np.float32), None
+
+    res = run_episode(ResidualBaselineWrapper(gym.make(ENV_ID, object="tomato")), ZeroResidual(), seed=3)
+    assert (res.steps, res.cycle_time_s, res.placement_error_m) == (base.steps, base.cycle_time_s,
                                                                     base.placement_error_m)
 
 

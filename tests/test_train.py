@@ -177,10 +177,10 @@ def test_tqc_her_hyperparams_parse_to_sb3_objects():
     assert train.algo_class("tqc").__name__ == "TQC"
     # a HER smoke run is stretched to one finished episode per env, and one too short for that is refused
     parts = train.split_hyperparams(dict(hp, n_timesteps=1000, n_envs=1), "tqc")
-    notes = train.shrink_for_smoke(parts, "tqc", episode_steps=600)
+    notes = train.shrink_for_smoke(parts, "tqc") + train.stretch_her_start(parts, episode_steps=600)
     assert parts["model_kwargs"]["learning_starts"] == 601 and any("HER" in n for n in notes)
     with pytest.raises(SystemExit, match="HER run needs more than"):
-        train.shrink_for_smoke(train.split_hyperparams(dict(hp, n_timesteps=500, n_envs=1), "tqc"), "tqc", 600)
+        train.stretch_her_start(train.split_hyperparams(dict(hp, n_timesteps=500, n_envs=1), "tqc"), 600)
 
 
 @pytest.mark.slow

@@ -178,9 +178,8 @@ def split_hyperparams(hp: dict, algo: str) -> dict:
     return out
 
 
-def shrink_for_smoke(parts: dict, algo: str, episode_steps: int | None = None) -> list[str]:
-    """A run shorter than one rollout still completes a rollout, an update and an evaluation. ``episode_steps``:
-    the env's time limit (a HER run's learning starts after every env has finished an episode)."""
+def shrink_for_smoke(parts: dict, algo: str) -> list[str]:
+    """A run shorter than one rollout still completes a rollout, an update and an evaluation; notes of the changes."""
     notes = []
     kw, n_envs, total = parts["model_kwargs"], parts["n_envs"], parts["n_timesteps"]
     if algo in ("ppo", "a2c"):
@@ -200,16 +199,25 @@ def shrink_for_smoke(parts: dict, algo: str, episode_steps: int | None = None) -
         if ls >= total:
             kw["learning_starts"] = max(1, total // 2)
             notes.append(f"learning_starts {ls} -> {kw['learning_starts']}")
-        if episode_steps and _is_her(kw.get("replay_buffer_class")):
-            # HER samples goals from finished episodes: every env must have finished one before learning starts
-            need = episode_steps * n_envs + n_envs
-            if total <= need:
-                raise SystemExit(f"a HER run needs more than max_episode_steps x n_envs = {episode_steps} x {n_envs} "
-                                 f"steps (one finished episode per env before learning); got n_timesteps {total}")
-            if kw["learning_starts"] < need:
-                notes.append(f"learning_starts {kw['learning_starts']} -> {need} (HER: one finished episode per env)")
-                kw["learning_starts"] = need
     return notes
+
+
+def stretch_her_start(parts: dict, episode_steps: int | None) -> list[str]:
+    """HER samples goals from finished episodes: an off-policy HER run's ``learning_starts`` is raised until every
+    env has finished one (``episode_steps``: the env's time limit). Notes of the change; a run too short is refused.
+    Call it after :func:`shrink_for_smoke` (which may lower ``learning_starts``)."""
+    kw, n_envs, total = parts["model_kwargs"], parts["n_envs"], parts["n_timesteps"]
+    if not (episode_steps and _is_her(kw.get("replay_buffer_class"))):
+        return []
+    need = episode_steps * n_envs + n_envs
+    if total <= need:
+        raise SystemExit(f"a HER run needs more than max_episode_steps x n_envs = {episode_steps} x {n_envs} "
+                         f"steps (one finished episode per env before learning); got n_timesteps {total}")
+    ls = int(kw.get("learning_starts", 100))
+    if ls >= need:
+        return []
+    kw["learning_starts"] = need
+    return [f"learning_starts {ls} -> {need} (HER: one finished episode per env)"]
 
 
 def _is_her(cls) -> bool:
@@ -516,11 +524,14 @@ def main(argv: list[str] | None = None) -> Path:
     cls = algo_class(algo)
 
     resume_model = resume_vn = resume_cfg = None
+    resumed: dict = {}  # the resumed run's config.yml
     if args.resume is not None:
         resume_model, resume_vn, resume_cfg = resolve_resume(args.resume)
+        if resume_cfg is not None:
+            with open(resume_cfg) as f:
+                resumed = yaml.safe_load(f) or {}
     if resume_cfg is not None and args.hyperparams_file is None:
-        with open(resume_cfg) as f:
-            hp = dict(yaml.safe_load(f)["hyperparams"])
+        hp = dict(resumed["hyperparams"])
         hp_source = str(resume_cfg)
     else:
         hp_file = args.hyperparams_file or DEFAULT_HYPERPARAMS / f"{algo}.yml"
@@ -531,10 +542,12 @@ def main(argv: list[str] | None = None) -> Path:
         hp["n_timesteps"] = args.n_timesteps
     saved_hp = dict(hp)
     parts = split_hyperparams(hp, algo)
-    notes = shrink_for_smoke(parts, algo, parts["env_kwargs"].get("max_episode_steps", gym.spec(args.env).max_episode_steps))
+    notes = shrink_for_smoke(parts, algo)
+    smoke = bool(notes)
+    notes += stretch_her_start(parts, parts["env_kwargs"].get("max_episode_steps", gym.spec(args.env).max_episode_steps))
     n_envs, total = parts["n_envs"], parts["n_timesteps"]
     eval_episodes = args.eval_episodes
-    if any("(HER" not in n for n in notes) and eval_episodes > SMOKE_EVAL_EPISODES:  # a smoke run, not a HER start
+    if smoke and eval_episodes > SMOKE_EVAL_EPISODES:
         eval_episodes = SMOKE_EVAL_EPISODES
         notes.append(f"eval episodes {args.eval_episodes} -> {eval_episodes} (smoke run)")
 
@@ -568,11 +581,9 @@ def main(argv: list[str] | None = None) -> Path:
         eval_env = VecNormalize(eval_env, training=False, norm_obs=norm.get("norm_obs", True), norm_reward=False,
                                 clip_obs=norm.get("clip_obs", 10.0), gamma=norm.get("gamma", 0.99))
 
-    aid_before = 0  # a resumed run's env-step count continues from the run it resumes (that run's total: exact
-    # when resuming its last checkpoint, an overcount by the steps after the checkpoint otherwise)
-    if resume_cfg is not None:
-        with open(resume_cfg) as f:
-            aid_before = int((yaml.safe_load(f) or {}).get("baseline_start_steps") or 0)
+    # a resumed run's env-step count continues from the run it resumes (that run's total: exact when resuming its
+    # last checkpoint, an overcount by the steps after the checkpoint otherwise)
+    aid_before = int(resumed.get("baseline_start_steps") or 0)
     if resume_model is not None:
         model = cls.load(str(resume_model), env=venv, device=args.device)
         model.set_random_seed(args.seed)

@@ -135,9 +135,9 @@ class Plant:
         phys = float(model.ctx.model.opt.timestep)
         if substeps is None:
             substeps = max(1, int(round(dt / phys)))
-            if ctx.rotor_omega:  # a transmission resonance needs a finer step
-                need = math.ceil(dt / resolving_step_s(ctx) - 1e-9)
-                substeps = max(substeps, min(need, ROTOR_MAX_SUBSTEPS))
+            # a transmission resonance needs a finer step (none: resolving_step_s is inf and need 0)
+            need = math.ceil(dt / resolving_step_s(ctx) - 1e-9)
+            substeps = max(substeps, min(need, ROTOR_MAX_SUBSTEPS))
         m.opt.timestep = dt / substeps
         self.substeps = substeps
         self.m = m

@@ -88,7 +88,7 @@ class BaselineStartReset(gym.Wrapper):
         if env.action_space != base.action_space or env.observation_space != base.observation_space:
             raise ValueError("BaselineStartReset drives the env with the baseline's actions and reads its observation: "
                              "put it before wrappers that change the action or observation space")
-        self._max_prefix_steps = getattr(env.spec, "max_episode_steps", None) if env.spec is not None else None
+        self._max_prefix_steps = getattr(env.spec, "max_episode_steps", None)  # env.spec may be None
         if not self._max_prefix_steps:
             raise ValueError("BaselineStartReset needs an env with a time limit (gym.make's max_episode_steps): "
                              "the baseline's grasp and release phases wait without one")

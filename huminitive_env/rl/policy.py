@@ -34,6 +34,8 @@ __all__ = ["SB3Policy", "load_policy", "load_config", "find_vecnormalize", "find
 ACT_ONLY_WRAPPERS = (CycleTimeReward, PhysicsRandomization, BaselineStartReset)
 """Wrappers that change rewards, physics or where episodes start, but not how the policy maps
 observations to actions (evaluation leaves them out)."""
+CONTRIB_ALGOS = ("tqc", "qrdqn", "trpo", "ars")
+"""sb3-contrib's algorithms, by the lower-case name SB3's zoo uses (the class is its upper case)."""
 EVAL_ENV_KEYS = ("control_mode", "frame_skip", "max_joint_delta")
 """Keys of a run's env_kwargs that evaluation must reproduce (the object and physics it sets itself)."""
 
@@ -110,13 +112,13 @@ def _algo_class(model_path: Path, algo: str | None):
     import stable_baselines3 as sb3
 
     if algo:
-        if algo.lower() in ("tqc", "qrdqn", "trpo", "ars"):  # sb3-contrib's algorithms
+        if algo.lower() in CONTRIB_ALGOS:
             return getattr(importlib.import_module("sb3_contrib"), algo.upper())
         return getattr(sb3, algo.upper())
     with zipfile.ZipFile(model_path) as z:
         data = json.loads(z.read("data"))
     module = str(data.get("policy_class", {}).get("__module__", ""))
-    for name in ("tqc", "qrdqn", "trpo", "ars"):  # sb3-contrib's (rl-zoo configs name no algo)
+    for name in CONTRIB_ALGOS:  # rl-zoo configs name no algo
         if module.startswith(f"sb3_contrib.{name}."):
             return getattr(importlib.import_module("sb3_contrib"), name.upper())
     for name in ("sac", "td3", "ddpg", "dqn"):
