@@ -148,6 +148,10 @@ class Effect:
     needs_command: ClassVar[bool | None] = None
     """True for an effect between the torque command and the joint (lag, delay, saturation): invisible when the
     log's torque column is *measured* torque (sidecar ``torque_source``). ``None``: true for kind "actuator"."""
+    shareable: ClassVar[tuple[str, ...]] = ()
+    """Per-joint parameters that may also be fitted as one value shared by all the effect's joints
+    (:meth:`sharing`): e.g. a lag's time constant when the drives are alike. ``diagnose`` tries both and
+    keeps the one the evidence (delta BIC) prefers."""
     identifiability: ClassVar[tuple[tuple[tuple[str, float], ...], ...]] = ()
     """Groups of *shared* parameters whose Jacobian columns the fitter compares to find the ones the
     data do not constrain: ``((("mass_kg", 1.0), ("first_moment_x_kgm", 0.1), ...),)`` -- each
@@ -165,6 +169,8 @@ class Effect:
                              f"parameters are {sorted(known)}")
         self._raw = dict(values)
         self.values: dict[str, Any] = {}
+        self.shared: frozenset[str] = frozenset()
+        """Per-joint parameters fitted as one value on all joints (see :meth:`sharing`)."""
         if self.joints is not None:
             self._resolve(self.joints)
 
@@ -208,29 +214,55 @@ class Effect:
                                  f"[{p.lower}, {p.upper}]")
             self.values[p.name] = arr
 
+    def sharing(self, names: Sequence[str] | None = None) -> "Effect":
+        """A copy whose per-joint parameters ``names`` (default :attr:`shareable`) are fitted as one value shared
+        by all its joints: one position in :meth:`theta`, the same value on every joint in :attr:`values`."""
+        names = tuple(self.shareable if names is None else names)
+        bad = [n for n in names if n not in {p.name for p in self.params if p.per_joint}]
+        if bad:
+            raise ValueError(f"effect {self.name!r}: only per-joint parameters can be shared, not {bad}")
+        new = type(self).__new__(type(self))
+        new.__dict__.update(self.__dict__)
+        new.shared = frozenset(names)
+        if self.joints is not None:
+            new.values = {k: (np.full(len(self.joints), float(np.mean(v))) if k in new.shared else v)
+                          for k, v in self.values.items()}
+        return new
+
+    def value_joints(self, p: Param) -> list[str | None]:
+        """The joints of ``p``'s positions in :meth:`theta`: every joint for a per-joint parameter, ``[None]`` for
+        a shared one (or a per-joint one in :attr:`shared`)."""
+        return list(self.joints) if p.per_joint and p.name not in self.shared else [None]
+
     def theta(self) -> np.ndarray:
         """All parameters as one vector (per-joint parameters joint by joint, in ``params`` order)."""
-        return np.concatenate([np.atleast_1d(self.values[p.name]) for p in self.params]) if self.params else np.zeros(0)
+        if not self.params:
+            return np.zeros(0)
+        return np.concatenate([np.atleast_1d(self.values[p.name])[:len(self.value_joints(p))] for p in self.params])
 
     def theta_names(self) -> list[str]:
         out = []
         for p in self.params:
-            out += [f"{p.name}[{j}]" for j in self.joints] if p.per_joint else [p.name]
+            out += [p.name if j is None else f"{p.name}[{j}]" for j in self.value_joints(p)]
         return out
 
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
         lo, hi = [], []
         for p in self.params:
-            n = len(self.joints) if p.per_joint else 1
+            n = len(self.value_joints(p))
             lo += [p.lower] * n
             hi += [p.upper] * n
         return np.array(lo), np.array(hi)
 
     def unpack(self, theta: np.ndarray) -> dict[str, Any]:
-        """Parameter dict from a vector laid out as :meth:`theta`."""
+        """Parameter dict from a vector laid out as :meth:`theta` (a shared per-joint parameter is repeated on every
+        joint)."""
         out, k = {}, 0
         for p in self.params:
-            if p.per_joint:
+            if p.per_joint and p.name in self.shared:
+                out[p.name] = np.full(len(self.joints), float(theta[k]))
+                k += 1
+            elif p.per_joint:
                 n = len(self.joints)
                 out[p.name] = np.asarray(theta[k:k + n], dtype=float)
                 k += n
@@ -254,7 +286,10 @@ class Effect:
         for p in self.params:
             v = self.values[p.name]
             params[p.name] = {j: float(x) for j, x in zip(self.joints, v)} if p.per_joint else float(v)
-        return {"effect": self.name, "joints": list(self.joints), "params": params}
+        out = {"effect": self.name, "joints": list(self.joints), "params": params}
+        if self.shared:
+            out["shared"] = sorted(self.shared)
+        return out
 
     def comparable_columns(self) -> list[tuple[list[int], list[float]]]:
         """Groups of positions in :meth:`theta` whose Jacobian columns are comparable, with a factor per
@@ -267,7 +302,7 @@ class Effect:
         """
         pos, k = {}, 0
         for p in self.params:
-            n = len(self.joints) if p.per_joint else 1
+            n = len(self.value_joints(p))
             pos[p.name] = list(range(k, k + n))
             k += n
         out, grouped = [], set()
@@ -816,6 +851,7 @@ class ActuatorLag(Effect):
     signature = ("Residual ~ -T d(tau_cmd)/dt: leads the command, largest where the command changes fast; "
                  "attenuates fast command content (unlike a pure delay).")
     params = (Param("time_constant_s", "s", 0.0, 0.5, 0.005, "time constant T", truth=(0.008, 0.02)),)
+    shareable = ("time_constant_s",)
 
     def _alpha(self, ctx, p):
         return ctx.dt / (p["time_constant_s"] + ctx.dt)

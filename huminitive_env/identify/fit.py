@@ -273,7 +273,9 @@ def identify_loop(meas: Measurement, model: Model, *, max_rounds: int = 3, candi
         for c in [c for c in d.candidates if c.accepted][:max_tries]:
             label = f"+{c.effect}" if c.action == "add" else f"retuned {c.effect}"
             if c.action == "add":
-                out = fit(meas, cur, [c.effect], refit_existing=True, loss=loss)
+                # a candidate diagnose fitted with a shared parameter (one lag time constant) is added as such
+                what = c.fitted if c.fitted is not None and c.fitted.shared else c.effect
+                out = fit(meas, cur, [what], refit_existing=True, loss=loss)
             else:
                 eff = cur.get(c.effect)
                 out = fit(meas, cur.with_effects([e for e in cur.effects if e is not eff]), [eff], loss=loss)

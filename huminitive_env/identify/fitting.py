@@ -95,7 +95,11 @@ class FitResult:
         for e in self.effects:
             d = {}
             for p in e.params:
-                if p.per_joint:
+                if p.per_joint and p.name in e.shared:  # one value on every joint: the same interval on each
+                    c = ci(self.theta[k], self.std[k], p)
+                    d[p.name] = {j: (None if c is None else list(c)) for j in e.joints}
+                    k += 1
+                elif p.per_joint:
                     d[p.name] = {}
                     for j in e.joints:
                         d[p.name][j] = ci(self.theta[k], self.std[k], p)
@@ -145,7 +149,10 @@ def _natural_sizes(b: Bundle, e: Effect) -> list[float]:
     scales = b.parameter_scales()
     out = []
     for p in e.params:
-        if p.per_joint:
+        if p.per_joint and p.name in e.shared:
+            s = scales.get(p.scale) if p.scale else None
+            out.append(float(np.mean(s[e.idx(b.ctx)])) if s is not None else 1.0)
+        elif p.per_joint:
             s = scales.get(p.scale) if p.scale else None
             out += list(s[e.idx(b.ctx)]) if s is not None else [1.0] * len(e.joints)
         else:
@@ -291,7 +298,7 @@ def fit_effects(b: Bundle, free: Sequence[Effect], fixed: Sequence[Effect], mask
     k = 0
     for e in free:
         for p in e.params:
-            if p.per_joint:
+            if p.per_joint and p.name not in e.shared:
                 cols = list(range(k, k + len(e.joints)))
                 groups.append((cols, list(e.idx(b.ctx)) if e.name in SEPARABLE else None))
                 k += len(e.joints)

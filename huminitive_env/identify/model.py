@@ -413,8 +413,12 @@ class Model:
             params = e.get("params") or {}
             if not isinstance(params, dict):
                 raise ValueError(f"{source}: effects[{k}].params must be an object {{name: value}}, got {params!r}")
+            shared = e.get("shared") or []
+            if not (isinstance(shared, list) and all(isinstance(x, str) for x in shared)):
+                raise ValueError(f"{source}: effects[{k}].shared must be a list of parameter names, got {shared!r}")
             try:
-                model.add(cls_(joints=e.get("joints"), **params))
+                eff = cls_(joints=e.get("joints"), **params)
+                model.add(eff.sharing(shared) if shared else eff)
             except (TypeError, ValueError) as exc:
                 raise ValueError(f"{source}: effects[{k}] ({e['effect']}): {exc}") from None
         return model

@@ -274,8 +274,7 @@ def drift(b, effect: Effect, fixed: Sequence[Effect], train: np.ndarray, weights
     js = set(joints) if joints else set(effect.joints)
     k = 0
     for p in effect.params:
-        names = list(effect.joints) if p.per_joint else [None]
-        for i, j in enumerate(names):
+        for i, j in enumerate(effect.value_joints(p)):
             vals = np.array([float(np.atleast_1d(f.theta)[k]) for f in per_win])
             sds = np.array([float(f.std[k]) for f in per_win])
             k += 1
