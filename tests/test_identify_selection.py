@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 
 from huminitive_env.identify import Model
-from huminitive_env.identify.diagnose import DECISIVE_BIC, SIM_MIN_GAIN, Candidate, _order_equivalents, _pooled_window_ratio
+from huminitive_env.identify.diagnose import DECISIVE_BIC, SIM_MIN_GAIN, Candidate, _order_equivalents
 from huminitive_env.identify.effects import get_effect
-from huminitive_env.identify.validation import SimError
+from huminitive_env.identify.validation import SimError, window_ratio
 
 
 def test_shared_parameter_is_one_position_and_round_trips_through_the_model_file(tmp_path):
@@ -48,13 +48,13 @@ def test_window_ratio_sees_an_effect_on_few_windows_and_ignores_runaways_in_both
     base = _sim([[1.0]] * 15 + [[100.0], [50.0]])
     new = _sim([[1.0]] * 15 + [[0.5], [2.0]])  # a torque limit fixes the two peak windows only
     assert np.median(new.per_window) == np.median(base.per_window)  # the median window does not move
-    ratio = _pooled_window_ratio(base, new)
+    ratio = window_ratio(base, new)
     assert ratio == pytest.approx(np.exp(np.log(0.5 / 100 * 2 / 50) / 17)) and ratio < SIM_MIN_GAIN
     same = _sim([[1.0]] * 15 + [[100.0], [50.0]])
-    assert _pooled_window_ratio(base, same) == pytest.approx(1.0)
+    assert window_ratio(base, same) == pytest.approx(1.0)
     worse = _sim([[1.5]] * 17)
-    assert _pooled_window_ratio(_sim([[1.0]] * 17), worse) == pytest.approx(1.5)
-    assert _pooled_window_ratio(base, _sim([[np.inf]] * 17)) == np.inf
+    assert window_ratio(_sim([[1.0]] * 17), worse) == pytest.approx(1.5)
+    assert window_ratio(base, _sim([[np.inf]] * 17)) == np.inf
 
 
 def _cand(effect, dbic, residual, n_params=1):

@@ -48,7 +48,7 @@ from huminitive_env.identify.io import Measurement
 from huminitive_env.identify.model import Model
 from huminitive_env.identify.residual import BLOCK_S, TRIM_S, Bundle, require_split
 from huminitive_env.identify.validation import SIM_CHECKED_KINDS, SIM_WINDOW_S, direction_asymmetry, drift, \
-    noise_floors, null_in_interval, significant_rises, simulation_error
+    noise_floors, null_in_interval, significant_rises, simulation_error, window_ratio
 
 __all__ = ["Candidate", "Diagnosis", "diagnose", "DEFAULT_CANDIDATES", "ACCEPT_BIC", "MIN_REDUCTION"]
 
@@ -62,7 +62,7 @@ MIN_REDUCTION = 0.25
 PARSIMONY_TOL = 0.05
 SIM_MIN_GAIN = 0.98
 """The simulation check passes when the pooled held-out motion error (squared, each window and joint divided by the
-starting model's, :func:`_pooled_window_ratio`) falls below 0.98 of the starting model's, and no joint rises by more
+starting model's, :func:`validation.window_ratio`) falls below 0.98 of the starting model's, and no joint rises by more
 than its position noise floor."""
 
 
@@ -463,7 +463,7 @@ def _simulation_checks(results: list[Candidate], model: Model, b: Bundle, test: 
             c.accepted = False
             c.rejected_because.append(f"its model cannot be simulated: {exc}")
             continue
-        ratio = _pooled_window_ratio(base, new)
+        ratio = window_ratio(base, new)
         rises = ([b.ctx.joints[i] for i in significant_rises(base.per_window, new.per_window, floor_q)]
                  if new.per_window is not None and base.per_window is not None else list(b.ctx.joints))
         c.sim_check = {"window_s": window_s, "windows": new.windows, "without": base.as_dict()["rmse"],
@@ -477,24 +477,6 @@ def _simulation_checks(results: list[Candidate], model: Model, b: Bundle, test: 
                 why += f"; worse on {', '.join(rises)}"
             c.rejected_because.append(why + ("" if not np.isfinite(ratio) else ")"))
     return base
-
-
-def _pooled_window_ratio(base, new) -> float:
-    """The simulated held-out error of ``new`` relative to ``base``: per joint the geometric mean over the windows of
-    the paired ratio of mean squared errors, then the mean over joints. Each window counts alike, so an effect that acts
-    on a few windows only (a torque limit met at the peaks of the excitation) shows, where the median window would
-    not move; a window that runs away in both models (ratio near 1) does not decide it."""
-    if base.per_window is None or new.per_window is None or len(base.per_window) != len(new.per_window):
-        ok_j = np.isfinite(base.rmse) & (base.rmse > 0)
-        return float(np.mean((new.rmse[ok_j] / base.rmse[ok_j]) ** 2)) if ok_j.any() else np.inf
-    pb, pn = np.asarray(base.per_window), np.asarray(new.per_window)
-    if not (np.all(np.isfinite(pn)) and np.all(np.isfinite(pb))):
-        return np.inf
-    tiny = 1e-300
-    ok_j = np.all(pb > tiny, axis=0)
-    if not ok_j.any():
-        return np.inf
-    return float(np.mean(np.exp(np.mean(np.log(np.maximum(pn[:, ok_j], tiny) / pb[:, ok_j]), axis=0))))
 
 
 def _rank(results: list[Candidate], tol: float = PARSIMONY_TOL) -> list[Candidate]:
@@ -709,8 +691,9 @@ def _candidate(fit: FitResult, action, b, base_r, train, test, w, joints, min_re
 MIN_CONTRIBUTION = 0.005
 """An accepted effect must change the held-out torque by at least 0.5 % of the joint's RMS logged torque on some joint
 (RMS of the change its fit makes to the residual): on clean, finely logged data a statistically "strong" friction of
-a thousandth of a newton metre (the simulators' integrators disagreeing) is not a missing effect. The benchmark's
-smallest hidden effects change the torque by about 1 % of it or more."""
+a thousandth of a newton metre (the simulators' integrators disagreeing) is not a missing effect. Measured on the
+generalization benchmark: the clean-data false positives explained 0.02 % and 0.15 %; but a real 6.9 ms lag on the
+double pendulum (seed 1, delta BIC -113) explains only 0.3 % and is refused too -- a known cost of this floor."""
 
 
 def _contribution(b: Bundle, base_r, new_r, test) -> dict:

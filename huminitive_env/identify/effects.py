@@ -41,6 +41,7 @@ file / ``--plugin`` on the command line); nothing in the library needs to change
 
 from __future__ import annotations
 
+import copy
 import importlib.util
 import math
 import sys
@@ -221,8 +222,7 @@ class Effect:
         bad = [n for n in names if n not in {p.name for p in self.params if p.per_joint}]
         if bad:
             raise ValueError(f"effect {self.name!r}: only per-joint parameters can be shared, not {bad}")
-        new = type(self).__new__(type(self))
-        new.__dict__.update(self.__dict__)
+        new = copy.copy(self)
         new.shared = frozenset(names)
         if self.joints is not None:
             new.values = {k: (np.full(len(self.joints), float(np.mean(v))) if k in new.shared else v)
@@ -273,8 +273,7 @@ class Effect:
 
     def with_values(self, values: Mapping[str, Any]) -> "Effect":
         """A copy with new parameter values (same joints)."""
-        new = type(self).__new__(type(self))
-        new.__dict__.update(self.__dict__)
+        new = copy.copy(self)
         new._raw = {k: (np.array(v) if np.ndim(v) else float(v)) for k, v in values.items()}
         new.values = {}
         new._resolve(self.joints)

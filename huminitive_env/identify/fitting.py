@@ -95,18 +95,14 @@ class FitResult:
         for e in self.effects:
             d = {}
             for p in e.params:
-                if p.per_joint and p.name in e.shared:  # one value on every joint: the same interval on each
-                    c = ci(self.theta[k], self.std[k], p)
-                    d[p.name] = {j: (None if c is None else list(c)) for j in e.joints}
-                    k += 1
-                elif p.per_joint:
-                    d[p.name] = {}
-                    for j in e.joints:
-                        d[p.name][j] = ci(self.theta[k], self.std[k], p)
-                        k += 1
+                cis = [ci(self.theta[k + i], self.std[k + i], p) for i in range(len(e.value_joints(p)))]
+                k += len(cis)
+                if not p.per_joint:
+                    d[p.name] = cis[0]
+                elif p.name in e.shared:  # one value on every joint: the same interval on each
+                    d[p.name] = {j: (None if cis[0] is None else list(cis[0])) for j in e.joints}
                 else:
-                    d[p.name] = ci(self.theta[k], self.std[k], p)
-                    k += 1
+                    d[p.name] = dict(zip(e.joints, cis))
             out[e.name] = d
         return out
 
@@ -149,12 +145,10 @@ def _natural_sizes(b: Bundle, e: Effect) -> list[float]:
     scales = b.parameter_scales()
     out = []
     for p in e.params:
-        if p.per_joint and p.name in e.shared:
+        if p.per_joint:
             s = scales.get(p.scale) if p.scale else None
-            out.append(float(np.mean(s[e.idx(b.ctx)])) if s is not None else 1.0)
-        elif p.per_joint:
-            s = scales.get(p.scale) if p.scale else None
-            out += list(s[e.idx(b.ctx)]) if s is not None else [1.0] * len(e.joints)
+            sizes = list(s[e.idx(b.ctx)]) if s is not None else [1.0] * len(e.joints)
+            out += [float(np.mean(sizes))] if p.name in e.shared else sizes
         else:
             out.append(1.0)
     return out

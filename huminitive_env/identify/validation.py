@@ -181,6 +181,24 @@ def _run_windows(plant, u, starts, w, b, meas, nj, shift=None) -> "SimError":
                     per_window=per)
 
 
+def window_ratio(base: SimError, new: SimError) -> float:
+    """The simulated held-out error of ``new`` relative to ``base``: per joint the geometric mean over the windows of
+    the paired ratio of mean squared errors, then the mean over joints. Each window counts alike, so an effect that acts
+    on a few windows only (a torque limit met at the peaks of the excitation) shows, where the median window would
+    not move; a window that runs away in both models (ratio near 1) does not decide it."""
+    if base.per_window is None or new.per_window is None or len(base.per_window) != len(new.per_window):
+        ok_j = np.isfinite(base.rmse) & (base.rmse > 0)
+        return float(np.mean((new.rmse[ok_j] / base.rmse[ok_j]) ** 2)) if ok_j.any() else np.inf
+    pb, pn = np.asarray(base.per_window), np.asarray(new.per_window)
+    if not (np.all(np.isfinite(pn)) and np.all(np.isfinite(pb))):
+        return np.inf
+    tiny = 1e-300
+    ok_j = np.all(pb > tiny, axis=0)
+    if not ok_j.any():
+        return np.inf
+    return float(np.mean(np.exp(np.mean(np.log(np.maximum(pn[:, ok_j], tiny) / pb[:, ok_j]), axis=0))))
+
+
 def significant_rises(before: np.ndarray, after: np.ndarray, floor: np.ndarray, rel: float = 0.02,
                       z: float = 2.0) -> list[int]:
     """Joints whose error rises from ``before`` to ``after`` beyond its floor.
