@@ -33,6 +33,13 @@ are evaluated. Examples::
     python eval/evaluate.py                                   # shipped policies + baseline
     python eval/evaluate.py --episodes 50 --robustness --out docs/eval
     python eval/evaluate.py mine=logs/ppo/Huminitive-PickPlace-v0_1/best_model.zip --json
+    python eval/evaluate.py --robustness --ray --workers 2        # the same jobs as Ray tasks (docs/parallel.md)
+
+Every (policy, object, condition) is one job (``huminitive_env.jobs``): serial with ``--workers 1``,
+local processes with ``--workers N``, Ray tasks with ``--ray`` (a local Ray) or ``--ray-address
+ADDR`` (a cluster), the same numbers on every backend. Each finished job is written to
+``--jobs-dir`` (default ``OUT/jobs``) at once; a rerun with the same folder evaluates only the jobs
+not found there (a changed model file, episode count or seed is a new job).
 """
 
 from __future__ import annotations
@@ -45,7 +52,6 @@ import math
 import os
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict
 from pathlib import Path
 
@@ -59,6 +65,7 @@ except ImportError:  # run from a checkout without installing
     os.environ["PYTHONPATH"] = os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")]))
 
 from huminitive_env.atomic import save_figure_atomic, write_text_atomic  # noqa: E402
+from huminitive_env.jobs import add_backend_arguments, backend_from_args, job_key, run_jobs  # noqa: E402
 from huminitive_env.evaluation import (  # noqa: E402
     ENV_ID,
     EpisodeResult,
@@ -117,7 +124,18 @@ def resolve_policy(arg: str, vecnormalize: str | None = None) -> dict:
         label = p.parent.name if p.stem in ("model", "best_model", "last_model") else p.stem
     if label == BASELINE or "@" in label:
         raise SystemExit(f"policy label {label!r} is reserved or contains '@'")
-    return {"label": label, "model": str(p), "vecnormalize": vecnormalize}
+    # the files' hashes make a retrained model a new job for the --jobs-dir cache
+    return {"label": label, "model": str(p), "vecnormalize": vecnormalize, "sha256": _sha256(p, vecnormalize)}
+
+
+def _sha256(*paths) -> str:
+    import hashlib
+
+    h = hashlib.sha256()
+    for path in paths:
+        if path is not None:
+            h.update(Path(path).read_bytes())
+    return h.hexdigest()
 
 
 def shipped_policies() -> list[dict]:
@@ -152,14 +170,13 @@ def run_job(job: dict) -> dict:
     """One (policy, object, condition): its episodes, or with ``trace`` one traced episode."""
     policy, extra = make_policy(job["policy"])
     env = _env(job["object"], job["condition"], extra)
-    t0 = time.time()
     if job.get("trace"):
         tr = EpisodeTrace()
         r = run_episode(env, policy, job["seed"], trace=tr)
         return {**job, "results": [asdict(r)], "trace": {k: v.tolist() for k, v in tr.as_arrays().items()}}
     res = [asdict(run_episode(env, policy, job["seed"] + i)) for i in range(job["episodes"])]
     env.close()
-    return {**job, "results": res, "wall_s": time.time() - t0}
+    return {**job, "results": res}
 
 
 # ----------------------------------------------------------------------------- statistics
@@ -408,8 +425,11 @@ def build_parser() -> argparse.ArgumentParser:
     plots.add_argument("--plots", action="store_true",
                        help="require the figures (fails early without matplotlib; default: made if it is installed)")
     plots.add_argument("--no-plots", action="store_true", help="skip the figures")
-    p.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1), help="worker processes (default 2)")
+    p.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1),
+                   help="worker processes, or the CPUs of the local Ray with --ray (default 2)")
     p.add_argument("--json", action="store_true", help="print the JSON object (and nothing else) on stdout")
+    add_backend_arguments(p, workers=False, jobs_dir_help="write each finished job here at once (atomically); a "
+                          "rerun with the same folder evaluates only the missing jobs (default OUT/jobs)")
     return p
 
 
@@ -417,6 +437,7 @@ def main(argv: list[str] | None = None) -> dict:
     args = build_parser().parse_args(argv)
     if args.episodes < 1:
         raise SystemExit("--episodes must be >= 1")
+    backend = backend_from_args(args)
     if any(not (math.isfinite(f) and f > 0) for f in args.factors):
         raise SystemExit("--factors must be > 0")
     log = (lambda *a: print(*a, file=sys.stderr, flush=True)) if args.json else (lambda *a: print(*a, flush=True))
@@ -442,24 +463,19 @@ def main(argv: list[str] | None = None) -> dict:
                   "--no-plots silences this note", file=sys.stderr, flush=True)
             make_plots = False
 
-    jobs = [{"label": label, "policy": spec, "object": obj, "condition": c, "seed": args.seed,
-             "episodes": args.episodes} for c in conds for label, spec in entries for obj in args.objects]
+    jobs = [{"key": job_key(c["name"], label, obj), "label": label, "policy": spec, "object": obj, "condition": c,
+             "seed": args.seed, "episodes": args.episodes}
+            for c in conds for label, spec in entries for obj in args.objects]
     if make_plots:
-        jobs += [{"label": label, "policy": spec, "object": obj, "condition": conds[0], "seed": args.seed,
-                  "episodes": 1, "trace": True} for label, spec in entries for obj in args.objects]
+        jobs += [{"key": job_key("trace", label, obj), "label": label, "policy": spec, "object": obj,
+                  "condition": conds[0], "seed": args.seed, "episodes": 1, "trace": True}
+                 for label, spec in entries for obj in args.objects]
     n_eps = sum(j["episodes"] for j in jobs if not j.get("trace"))
     log(f"evaluating {len(entries)} policies x {len(args.objects)} objects x {len(conds)} conditions "
-        f"x {args.episodes} episodes = {n_eps} episodes with {args.workers} workers")
+        f"x {args.episodes} episodes = {n_eps} episodes on {backend.describe()}")
     t0 = time.time()
-    if args.workers > 1:
-        import multiprocessing as mp
-
-        ctx = mp.get_context("fork" if "fork" in mp.get_all_start_methods() and "torch" not in sys.modules
-                             else "spawn")
-        with ProcessPoolExecutor(max_workers=args.workers, mp_context=ctx) as pool:
-            done = list(pool.map(run_job, jobs))
-    else:
-        done = [run_job(j) for j in jobs]
+    done = run_jobs(run_job, jobs, backend=backend, out_dir=args.jobs_dir or args.out / "jobs", desc="evaluate",
+                    log=log)
     log(f"done in {time.time() - t0:.1f} s")
 
     results = {(d["condition"]["name"], d["label"], d["object"]): [EpisodeResult(**r) for r in d["results"]]

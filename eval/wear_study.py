@@ -16,11 +16,16 @@ command line.
 
     python eval/wear_study.py --episodes 10 --hours 0 1 2 4 --wear-per-hour 0.5
     python eval/wear_study.py --friction-model load --run-in 1.5 --hours 0 0.02 0.1 1
+    python eval/wear_study.py --ray --workers 2 --jobs-dir runs/wear_jobs   # Ray tasks; a rerun skips finished ones
+
+Every (policy, checkpoint) is one job (``huminitive_env.jobs``): serial by default, ``--workers N``
+local processes, ``--ray`` / ``--ray-address ADDR`` Ray tasks, the same numbers on each.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 import os
 import sys
@@ -37,25 +42,33 @@ except ImportError:  # run from a checkout without installing
 
 from huminitive_env.atomic import write_text_atomic  # noqa: E402
 from huminitive_env.evaluation import ENV_ID, run_episode, summarize  # noqa: E402
+from huminitive_env.jobs import add_backend_arguments, backend_from_args, job_key, run_jobs  # noqa: E402
 from huminitive_env.params import FrictionWear  # noqa: E402
 
 OBJECTS = ("egg", "tomato")
 DEFAULT_POLICY = ROOT / "policies" / "ppo_residual" / "model.zip"
 
 
-def make_policies(policy_path: Path | None):
-    from huminitive_env.baseline import PIDBaselinePolicy
+def make_policy(policy_path: str | None):
+    """(policy, env keywords it needs); None is the PID baseline."""
+    if policy_path is None:
+        from huminitive_env.baseline import PIDBaselinePolicy
 
-    out = [("pid_baseline", PIDBaselinePolicy(), {})]
-    if policy_path is not None:
-        import torch
+        return PIDBaselinePolicy(), {}
+    import torch
 
-        torch.set_num_threads(1)
-        from huminitive_env.rl.policy import load_policy
+    torch.set_num_threads(1)
+    from huminitive_env.rl.policy import load_policy
 
-        pol = load_policy(policy_path, name=policy_path.parent.name)
-        out.append((policy_path.parent.name, pol, pol.env_kwargs))
-    return out
+    pol = load_policy(Path(policy_path), name=Path(policy_path).parent.name)
+    return pol, pol.env_kwargs
+
+
+def checkpoint_job(job: dict) -> dict:
+    """One (policy, checkpoint): :func:`run_checkpoint` in a worker."""
+    policy, env_kwargs = make_policy(job["policy"])
+    return run_checkpoint(policy, env_kwargs, job["hours"], FrictionWear(**job["wear"]), job["friction_model"],
+                          job["episodes"], job["seed"])
 
 
 def run_checkpoint(policy, env_kwargs: dict, hours: float, wear: FrictionWear, friction_model: str,
@@ -119,6 +132,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--policy", default=str(DEFAULT_POLICY),
                    help="SB3 model zip of the learned policy ('none': baseline only)")
     p.add_argument("--out", default=str(ROOT / "eval" / "results" / "wear_study.md"))
+    add_backend_arguments(p)
     return p
 
 
@@ -134,18 +148,25 @@ def main(argv: list[str] | None = None) -> dict:
             wear.factor(h * 3600.0)
     except ValueError as exc:
         raise SystemExit(f"bad wear law: {exc}") from None
+    backend = backend_from_args(args)
     policy_path = None if args.policy == "none" else Path(args.policy)
     if policy_path is not None and not policy_path.is_file():
         raise SystemExit(f"policy file {policy_path} not found")
     t0 = time.time()
-    results = {}
-    for label, policy, env_kwargs in make_policies(policy_path):
-        results[label] = []
-        for h in args.hours:
-            r = run_checkpoint(policy, env_kwargs, h, wear, args.friction_model, args.episodes, args.seed)
-            results[label].append(r)
-            print(f"{label:14s} {h:6g} h  factor {r['factor']:.3f}  success {r['successes']}/{r['n']}  "
-                  f"cycle {r['cycle_time_s']:.2f} s  error {1e3 * r['placement_error_m']:.1f} mm", flush=True)
+    entries = [("pid_baseline", None)] + ([(policy_path.parent.name, str(policy_path.resolve()))] if policy_path
+                                          else [])
+    jobs = [{"key": job_key(label, f"{h:g}h"), "label": label, "policy": path, "hours": h,
+             "wear": dataclasses.asdict(wear), "friction_model": args.friction_model, "episodes": args.episodes,
+             "seed": args.seed} for label, path in entries for h in args.hours]
+
+    def line(job, r):
+        print(f"{job['label']:14s} {job['hours']:6g} h  factor {r['factor']:.3f}  success {r['successes']}/{r['n']}  "
+              f"cycle {r['cycle_time_s']:.2f} s  error {1e3 * r['placement_error_m']:.1f} mm", flush=True)
+
+    done = run_jobs(checkpoint_job, jobs, backend=backend, out_dir=args.jobs_dir, desc="wear study", on_result=line)
+    results: dict = {}
+    for job, r in zip(jobs, done):
+        results.setdefault(job["label"], []).append(r)
     command = "python eval/wear_study.py " + " ".join(sys.argv[1:] if argv is None else argv)
     text = markdown(results, args, wear, command.strip(), time.time() - t0)
     out = Path(args.out)

@@ -97,7 +97,9 @@ def _cmd_table5(args) -> int:
 
 def _cmd_sweep(args) -> int:
     from huminitive_env.bondgraph.sweep import parse_grid, run_sweep, write_sweep_csv
+    from huminitive_env.jobs import backend_from_args
 
+    backend = backend_from_args(args)
     model, base = _model_and_base(args)
     ks = parse_grid(args.ks, "--ks")
     rd = parse_grid(args.rd, "--rd", allow_zero=True)
@@ -105,7 +107,9 @@ def _cmd_sweep(args) -> int:
     n = len(ks) * len(rd) * len(rf)
     if n > args.max_runs:
         raise ValueError(f"sweep has {n} grid points, more than --max-runs {args.max_runs}")
-    records = run_sweep(ks, rd, rf, model, base, t_end=args.t_end)
+    jobs_dir = args.jobs_dir or (Path(args.out) / "jobs" if args.out is not None else None)
+    records = run_sweep(ks, rd, rf, model, base, t_end=args.t_end, backend=backend, jobs_dir=jobs_dir,
+                        progress=True)
     files = []
     if args.out is not None:
         from huminitive_env.bondgraph.plots import plot_sweep_heatmaps
@@ -163,4 +167,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="folder for sweep.csv and sweep_slip/drop/settling.png (default: none written)")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
     _add_model_options(p)
+    from huminitive_env.jobs import add_backend_arguments
+
+    add_backend_arguments(p, jobs_dir_help="keep each grid point's record here as it finishes; a rerun with the "
+                          "same folder skips the points found (default: OUT/jobs with --out, else none)")
     p.set_defaults(func=_cmd_sweep)

@@ -14,6 +14,7 @@ fingers (all other numbers from ``GraspParams``) and records:
 from __future__ import annotations
 
 import csv
+import functools
 import io
 import itertools
 import math
@@ -25,9 +26,10 @@ from huminitive_env.atomic import write_text_atomic
 from huminitive_env.bondgraph.grasp import GraspModel, simulate_grasp
 from huminitive_env.bondgraph.metrics import grasp_metrics
 from huminitive_env.bondgraph.table5 import grasp_params_for
+from huminitive_env.jobs import Backend, job_key, run_jobs
 from huminitive_env.params import GraspParams
 
-__all__ = ["parse_grid", "run_sweep", "write_sweep_csv", "SWEEP_FIELDS"]
+__all__ = ["parse_grid", "run_sweep", "sweep_point", "write_sweep_csv", "SWEEP_FIELDS"]
 
 SWEEP_FIELDS = (
     "ks_n_per_m", "rd_ns_per_m", "rf_ns_per_m",
@@ -72,31 +74,42 @@ def parse_grid(text: str, name: str, allow_zero: bool = False) -> tuple[float, .
     return tuple(sorted(set(values)))
 
 
+def sweep_point(model: GraspModel, base: GraspParams | None, t_end: float | None, job: dict) -> dict:
+    """One grid point ``job = {"ks_n_per_m", "rd_ns_per_m", "rf_ns_per_m", ...}``: its record (SI units)."""
+    k, d, f = job["ks_n_per_m"], job["rd_ns_per_m"], job["rf_ns_per_m"]
+    run = simulate_grasp(grasp_params_for(k, d, f, base), model, t_end=t_end)
+    m = grasp_metrics(run)
+    z = m.axes["z"]
+    drop = -run.displacement[:, 2]
+    return {
+        "ks_n_per_m": k, "rd_ns_per_m": d, "rf_ns_per_m": f,
+        "max_slip_m": m.max_slip_m,
+        "peak_drop_m": float(np.max(drop)),
+        "steady_drop_m": float(drop[-1]) if z.at_rest else float("nan"),
+        "settling_time_s": z.settling_time_s,
+        "peak_speed_m_s": abs(z.peak_velocity_m_s),
+        "held": z.at_rest,
+        "energy_relative_residual": m.energy_relative_residual,
+        "t_end_s": float(run.t[-1]),
+    }
+
+
 def run_sweep(ks: tuple[float, ...], rd: tuple[float, ...], rf: tuple[float, ...],
               model: GraspModel = GraspModel(), base: GraspParams | None = None,
-              t_end: float | None = None) -> list[dict]:
-    """Simulate every (Ks, Rd, Rf) combination; one record (SI units) per point."""
+              t_end: float | None = None, backend: Backend | None = None,
+              jobs_dir: str | Path | None = None, progress: bool = False) -> list[dict]:
+    """Simulate every (Ks, Rd, Rf) combination; one record (SI units) per point, in grid order.
+
+    Each point is a job of :func:`huminitive_env.jobs.run_jobs` on ``backend`` (default serial); with
+    ``jobs_dir`` the records are kept there as they finish and a rerun skips the points found."""
     if not (ks and rd and rf):
         raise ValueError("sweep grids must not be empty")
-    out = []
-    for k, d, f in itertools.product(ks, rd, rf):
-        params = grasp_params_for(k, d, f, base)
-        run = simulate_grasp(params, model, t_end=t_end)
-        m = grasp_metrics(run)
-        z = m.axes["z"]
-        drop = -run.displacement[:, 2]
-        out.append({
-            "ks_n_per_m": k, "rd_ns_per_m": d, "rf_ns_per_m": f,
-            "max_slip_m": m.max_slip_m,
-            "peak_drop_m": float(np.max(drop)),
-            "steady_drop_m": float(drop[-1]) if z.at_rest else float("nan"),
-            "settling_time_s": z.settling_time_s,
-            "peak_speed_m_s": abs(z.peak_velocity_m_s),
-            "held": z.at_rest,
-            "energy_relative_residual": m.energy_relative_residual,
-            "t_end_s": float(run.t[-1]),
-        })
-    return out
+    # the model and base parameters ride with the job function; their repr in the job keys the jobs_dir cache
+    setup = {"model": repr(model), "base": repr(base), "t_end_s": t_end}
+    jobs = [{"key": job_key(f"ks{k!r}", f"rd{d!r}", f"rf{f!r}"), "ks_n_per_m": k, "rd_ns_per_m": d,
+             "rf_ns_per_m": f, **setup} for k, d, f in itertools.product(ks, rd, rf)]
+    return run_jobs(functools.partial(sweep_point, model, base, t_end), jobs, backend=backend, out_dir=jobs_dir,
+                    progress=progress, desc="grasp sweep")
 
 
 def write_sweep_csv(records: list[dict], path: str | Path) -> Path:

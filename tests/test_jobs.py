@@ -1,0 +1,205 @@
+"""huminitive_env.jobs: the same per-job results serially, in processes and on a local Ray (bit for bit);
+results stream to the jobs folder atomically and a rerun skips the finished ones; a killed run loses
+only the job in flight; bad input fails clearly; ``--ray`` without Ray says how to install it.
+
+The Ray tests are skipped when Ray is not installed (``pip install 'huminitive-env[ray]'``; the
+``test`` extra includes it). Run from ``tests/`` with ``MUJOCO_GL=egl``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from huminitive_env.jobs import Backend, job_key, run_jobs
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO / "eval"))
+WALL_CLOCK = ("meta",)  # the only part of a job file that differs between backends
+
+
+def _eval_jobs() -> list[dict]:
+    """A small slice of eval/evaluate.py's grid: the PID baseline, both objects, nominal and friction x1.3."""
+    import evaluate
+
+    conds = evaluate.conditions(True, [1.3])[:2]
+    return [{"key": job_key(c["name"], "pid_baseline", obj), "label": "pid_baseline", "policy": None, "object": obj,
+             "condition": c, "seed": 1000, "episodes": 1} for c in conds for obj in ("egg", "tomato")]
+
+
+def _job_files(folder: Path) -> dict:
+    out = {}
+    for p in sorted(folder.glob("*.json")):
+        rec = json.loads(p.read_text())
+        out[p.stem] = {k: v for k, v in rec.items() if k not in WALL_CLOCK}
+    return out
+
+
+@pytest.fixture(scope="module")
+def serial_eval(tmp_path_factory):
+    import evaluate
+
+    folder = tmp_path_factory.mktemp("serial") / "jobs"
+    res = run_jobs(evaluate.run_job, _eval_jobs(), out_dir=folder, progress=False)
+    return res, folder
+
+
+def test_processes_match_serial_bit_for_bit(serial_eval, tmp_path):
+    import evaluate
+
+    res, folder = serial_eval
+    got = run_jobs(evaluate.run_job, _eval_jobs(), backend=Backend("processes", workers=2), out_dir=tmp_path,
+                   progress=False)
+    assert got == res and _job_files(tmp_path) == _job_files(folder)
+    assert all(r["results"][0]["success"] for r in res)  # real episodes, not empty results
+
+
+@pytest.fixture(scope="module")
+def local_ray():
+    """One local Ray (2 CPUs) for this module's Ray tests (run_jobs uses a Ray it finds connected)."""
+    ray = pytest.importorskip("ray")
+    from huminitive_env.jobs import init_ray
+
+    backend = Backend("ray", workers=2)
+    init_ray(backend)
+    yield backend
+    ray.shutdown()
+
+
+def test_local_ray_matches_serial_bit_for_bit(serial_eval, local_ray, tmp_path):
+    import evaluate
+
+    res, folder = serial_eval
+    got = run_jobs(evaluate.run_job, _eval_jobs(), backend=local_ray, out_dir=tmp_path, progress=False)
+    assert got == res
+    files = _job_files(tmp_path)
+    assert files == _job_files(folder) and len(files) == 4
+    # the floats are the same bits, not just equal after rounding
+    a = np.array([r["results"][0]["peak_contact_force_n"] for r in got])
+    b = np.array([r["results"][0]["peak_contact_force_n"] for r in res])
+    assert a.tobytes() == b.tobytes()
+
+
+def test_grasp_sweep_on_ray_matches_serial(local_ray):
+    """The bond-graph sweep's linear algebra: a BLAS with 2 threads (this process) and 1 (a Ray worker) differ in
+    the last bit unless every job runs with one thread."""
+    from huminitive_env.bondgraph.sweep import run_sweep
+
+    grid = ((200.0,), (5.0, 10.0), (5.0,))
+    assert run_sweep(*grid, backend=local_ray) == run_sweep(*grid)
+
+
+# ----------------------------------------------------------------------------- streaming and resume
+def counted(job: dict) -> dict:
+    """A deterministic job that leaves one marker file per call (to count how often it ran)."""
+    Path(job["marks"], f"{job['key']}.{os.getpid()}.{len(os.listdir(job['marks']))}").touch()
+    if job.get("kill_me"):
+        os.kill(os.getpid(), signal.SIGKILL)
+    if job.get("fail"):
+        raise ValueError("bad parameter in this job")
+    rng = np.random.default_rng(job["seed"])
+    return {"x": rng.normal(size=3).tolist(), "seed": job["seed"]}
+
+
+def _count_jobs(marks: Path, n: int = 5, **extra) -> list[dict]:
+    return [{"key": f"case-{i}", "seed": 10 + i, "marks": str(marks), **extra} for i in range(n)]
+
+
+def test_rerun_skips_finished_jobs_and_reruns_changed_ones(tmp_path, capsys):
+    marks, folder = tmp_path / "marks", tmp_path / "jobs"
+    marks.mkdir()
+    jobs = _count_jobs(marks)
+    first = run_jobs(counted, jobs, out_dir=folder)
+    assert len(list(marks.iterdir())) == 5 and sorted(p.stem for p in folder.glob("*.json")) == [j["key"] for j in jobs]
+    assert "5/5" in capsys.readouterr().err  # the progress bar counts finished jobs
+    seen = []
+    again = run_jobs(counted, jobs, out_dir=folder, on_result=lambda job, res: seen.append(job["key"]))
+    assert again == first and len(list(marks.iterdir())) == 5 and len(seen) == 5  # nothing ran again
+    assert "5 of 5 jobs already finished" in capsys.readouterr().err
+    jobs[2]["seed"] = 99  # a changed job is a new job
+    third = run_jobs(counted, jobs, out_dir=folder)
+    assert len(list(marks.iterdir())) == 6 and third[2]["seed"] == 99 and third[:2] == first[:2]
+    assert "1 made with other parameters" in capsys.readouterr().err
+    assert not [p for p in folder.iterdir() if p.name.startswith(".")]  # no temporary files left
+
+
+_KILLED_RUN = """
+import sys
+sys.path.insert(0, {tests!r})
+from test_jobs import counted, _count_jobs
+from pathlib import Path
+jobs = _count_jobs(Path({marks!r}))
+jobs[3]["kill_me"] = {kill}
+run = __import__("huminitive_env.jobs", fromlist=["run_jobs"]).run_jobs
+print(len(run(counted, jobs, out_dir={folder!r}, progress=False)))
+"""
+
+
+def test_killed_run_loses_only_the_job_in_flight(tmp_path):
+    marks, folder = tmp_path / "marks", tmp_path / "jobs"
+    marks.mkdir()
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(filter(None, [str(REPO), os.environ.get("PYTHONPATH")])))
+    code = _KILLED_RUN.format(tests=str(Path(__file__).parent), marks=str(marks), folder=str(folder), kill=True)
+    proc = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == -signal.SIGKILL, proc.stderr[-2000:]
+    assert sorted(p.name for p in folder.iterdir()) == ["case-0.json", "case-1.json", "case-2.json"]  # whole files only
+    proc = subprocess.run([sys.executable, "-c", code.replace("= True", "= False")], env=env, capture_output=True,
+                          text=True, timeout=120)
+    assert proc.returncode == 0 and proc.stdout.strip() == "5", proc.stderr[-2000:]
+    ran = sorted(p.name.split(".")[0] for p in marks.iterdir())
+    # 0..2 ran once, 3 twice (killed, then finished), 4 once
+    assert ran == ["case-0", "case-1", "case-2", "case-3", "case-3", "case-4"]
+
+
+def test_a_failing_job_stops_the_run_and_keeps_the_finished(tmp_path):
+    marks, folder = tmp_path / "marks", tmp_path / "jobs"
+    marks.mkdir()
+    jobs = _count_jobs(marks)
+    jobs[2]["fail"] = True
+    with pytest.raises(ValueError, match="bad parameter") as err:
+        run_jobs(counted, jobs, out_dir=folder, progress=False)
+    if sys.version_info >= (3, 11):  # exception notes
+        assert "(in job case-2)" in err.value.__notes__
+    assert sorted(p.stem for p in folder.glob("*.json")) == ["case-0", "case-1"]
+
+
+def test_bad_input_is_refused(tmp_path):
+    with pytest.raises(ValueError, match="not unique"):
+        run_jobs(counted, [{"key": "a"}, {"key": "a"}])
+    with pytest.raises(ValueError, match="file-name safe"):
+        run_jobs(counted, [{"key": "../escape"}])
+    with pytest.raises(ValueError, match="kind"):
+        Backend("threads")
+    with pytest.raises(ValueError, match="workers"):
+        Backend("processes", workers=0)
+    with pytest.raises(ValueError, match="Ray address"):
+        Backend("serial", address="auto")
+    (tmp_path / "jobs").write_text("x")
+    with pytest.raises(ValueError, match="is a file"):
+        run_jobs(counted, [{"key": "a"}], out_dir=tmp_path / "jobs")
+    folder = tmp_path / "j2"
+    folder.mkdir()
+    (folder / "a.json").write_text("{truncated")
+    with pytest.raises(ValueError, match="not a job result file"):
+        run_jobs(counted, [{"key": "a"}], out_dir=folder)
+    assert job_key("nominal", "my policy/v2", "egg") == "nominal__my-policy-v2__egg"
+
+
+def test_ray_flag_without_ray_says_how_to_install(tmp_path):
+    blocked = tmp_path / "blocked" / "ray"
+    blocked.mkdir(parents=True)
+    (blocked / "__init__.py").write_text('raise ModuleNotFoundError("No module named \'ray\'", name="ray")\n')
+    env = dict(os.environ, MUJOCO_GL="egl", PYTHONPATH=os.pathsep.join(
+        filter(None, [str(blocked.parent), str(REPO), os.environ.get("PYTHONPATH")])))
+    proc = subprocess.run([sys.executable, str(REPO / "eval" / "evaluate.py"), "--ray", "--no-baseline",
+                           "--episodes", "1", "--out", str(tmp_path / "o")], env=env, capture_output=True, text=True,
+                          timeout=120)
+    assert proc.returncode != 0 and "pip install 'huminitive-env[ray]'" in proc.stderr
+    assert not (tmp_path / "o").exists()
