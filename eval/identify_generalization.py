@@ -34,6 +34,7 @@ By default the toolkit is imported from this checkout (the repo root goes first 
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import math
 import os
@@ -355,7 +356,21 @@ def _toolkit_label(root: str) -> str:
     return lab
 
 
+def _run_job(out_dir: str, job: dict) -> dict:
+    """One ``huminitive_env.jobs`` job: :func:`run_one` of its robot, case and seed (the data folder is not part
+    of the job, so a --jobs-dir cache holds across data folders)."""
+    return run_one(job["robot"], job["case"], job["seed"], out_dir, job["duration_s"], job["library"])
+
+
 def main(argv=None) -> int:
+    pre = argparse.ArgumentParser(add_help=False)  # the toolkit tree first: the job runner comes from it
+    pre.add_argument("--toolkit-root", default=None)
+    _setup_toolkit(pre.parse_known_args(argv)[0].toolkit_root)
+    try:
+        from huminitive_env.jobs import add_backend_arguments, backend_from_args, job_key, run_jobs
+    except ImportError as exc:
+        raise SystemExit(f"the toolkit tree has no huminitive_env.jobs ({exc}): run that tree's own "
+                         "eval/identify_generalization.py") from None
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help=f"CI subset: robots {','.join(QUICK_ROBOTS)}, cases "
                     f"{','.join(QUICK_CASES)}, 1 seed, 8 s logs")
@@ -368,9 +383,12 @@ def main(argv=None) -> int:
     ap.add_argument("--duration", type=float, default=None, help="log length [s] (default 20, --quick 8)")
     ap.add_argument("--out", default=None, help="write the data here (kept) instead of a temporary folder")
     ap.add_argument("--keep-data", action="store_true", help="keep the temporary data folder (its path is printed)")
-    ap.add_argument("--workers", type=int, default=1, help="processes (default 1; > 1 uses a process pool)")
+    ap.add_argument("--workers", type=int, default=1, help="processes (default 1; > 1 uses a process pool), or the "
+                    "CPUs of the local Ray with --ray")
     ap.add_argument("--toolkit-root", default=None, help="import huminitive_env from this tree (default: this repo)")
     ap.add_argument("--rescore", metavar="FILE", default=None, help="no runs: re-score and re-print a --save-json file")
+    add_backend_arguments(ap, workers=False, jobs_dir_help="keep each run's record here as it finishes; a rerun "
+                          "with the same folder skips the runs found (default: OUT/jobs with --out, else none)")
     args = ap.parse_args(argv)
     if args.rescore:
         return rescore(args)
@@ -390,22 +408,17 @@ def main(argv=None) -> int:
         args.duration = 8.0 if args.quick else 20.0
     out_dir = Path(args.out) if args.out else Path(tempfile.mkdtemp(prefix="identify_generalization_"))
     out_dir.mkdir(parents=True, exist_ok=True)
-    jobs = [(r, c, s) for r in robots for c in cases for s in range(args.seed0, args.seed0 + args.seeds)]
-    t0 = time.perf_counter()
-    runs: list[dict] = []
+    backend = backend_from_args(args)
     lib_list = sorted(lib)
-    if args.workers > 1:
-        from concurrent.futures import ProcessPoolExecutor
-
-        with ProcessPoolExecutor(max_workers=args.workers) as ex:
-            futs = [ex.submit(run_one, r, c, s, str(out_dir), args.duration, lib_list) for r, c, s in jobs]
-            for f in futs:
-                runs.append(f.result())
-                _progress(runs[-1], len(runs), len(jobs), args.json)
-    else:
-        for r, c, s in jobs:
-            runs.append(run_one(r, c, s, str(out_dir), args.duration, lib_list))
-            _progress(runs[-1], len(runs), len(jobs), args.json)
+    jobs = [{"key": job_key(r, c, f"s{s}"), "robot": r, "case": c, "seed": s, "duration_s": args.duration,
+             "library": lib_list}
+            for r in robots for c in cases for s in range(args.seed0, args.seed0 + args.seeds)]
+    t0 = time.perf_counter()
+    finished = []
+    runs: list[dict] = run_jobs(functools.partial(_run_job, str(out_dir)), jobs, backend=backend, progress=False,
+                                out_dir=args.jobs_dir or (out_dir / "jobs" if args.out else None),
+                                on_result=lambda job, rec: (finished.append(rec),
+                                                            _progress(rec, len(finished), len(jobs), args.json)))
     wall = time.perf_counter() - t0
     summ = summarize(runs)
     toolkit = _toolkit_label(args.toolkit_root or str(REPO))

@@ -13,6 +13,11 @@ rig)". Recorded:
 
     PYTHONPATH=. python eval/identify_study.py                       # 3 seeds, 2 noise levels, 8 s
     PYTHONPATH=. python eval/identify_study.py --seeds 10 --duration 10 --noise 0.5,1,2,4 --json study.json
+    PYTHONPATH=. python eval/identify_study.py --ray --workers 2 --jobs-dir runs/study_jobs   # Ray tasks, resumable
+
+Every (effect, noise level, seed) is one job (``huminitive_env.jobs``): serial by default, ``--workers
+N`` local processes, ``--ray`` / ``--ray-address ADDR`` Ray tasks, the same rows on each; with
+``--jobs-dir`` a rerun skips the finished cases.
 
 Prints a markdown table (one row per effect, columns per noise level) for the README.
 """
@@ -21,10 +26,73 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
+
+try:
+    import huminitive_env  # noqa: F401
+except ImportError:  # run from a checkout without installing
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+    os.environ["PYTHONPATH"] = os.pathsep.join(filter(None, [str(Path(__file__).resolve().parents[1]),
+                                                             os.environ.get("PYTHONPATH")]))
+
+from huminitive_env.jobs import add_backend_arguments, backend_from_args, job_key, run_jobs  # noqa: E402
+
+
+GRASP_EFFECTS = {"contact_friction", "pad_viscoelastic"}
+
+
+def run_case(job: dict) -> dict:
+    """One study case ``{"effect", "noise", "seed", "duration_s"}``: make the data, diagnose, fit; its row."""
+    from huminitive_env.identify import Coulomb, Model, diagnose, fit, make_data
+    from huminitive_env.identify.grasp_data import GRASP_NOISE
+    from huminitive_env.identify.grasp_rig import grasp_rig_model
+    from huminitive_env.identify.makedata import Noise
+
+    def scaled(base, lvl):
+        return Noise(counts_per_rev=int(base.counts_per_rev / lvl), position_noise_rad=base.position_noise_rad * lvl,
+                     torque_noise_nm=base.torque_noise_nm * lvl)
+
+    name, lvl, seed = job["effect"], job["noise"], job["seed"]
+    grasp = name in GRASP_EFFECTS or name == "none_grasp"
+    hidden = "none" if name.startswith("none") else name
+    if grasp:
+        nominal, noise = grasp_rig_model("none"), scaled(GRASP_NOISE, lvl)
+    else:
+        nominal = Model(effects=[Coulomb(torque_nm=0.1)]) if name == "stribeck" else Model()
+        noise = scaled(Noise(), lvl)
+    try:
+        meas, ans, truth = make_data(hidden, seed=seed, duration_s=job["duration_s"], nominal=nominal, noise=noise)
+    except ValueError as exc:
+        return {"effect": name, "noise": lvl, "seed": seed, "error": str(exc)}
+    d = diagnose(meas, nominal)
+    top = d.candidates[0] if d.candidates else None
+    row = {"effect": name, "noise": lvl, "seed": seed, "verdict": d.verdict,
+           "top": top.effect if top else None, "top_accepted": bool(top and top.accepted),
+           "seconds": d.seconds}
+    if hidden == "none":
+        row["false_positive"] = any(c.accepted for c in d.candidates)
+    else:
+        row["top1"] = bool(top and top.effect == name and top.accepted)
+        out = fit(meas, nominal, [name])
+        ef, et = out.model.get(name), truth.get(name)
+        errs = []
+        names = out.result.names
+        k_ = 0
+        for p in et.params:
+            a, b = np.atleast_1d(ef.values[p.name]), np.atleast_1d(et.values[p.name])
+            for i in range(len(b)):
+                nm = names[k_]
+                k_ += 1
+                if nm in out.result.unidentifiable or abs(b[i]) < 1e-12:
+                    continue
+                errs.append(abs(a[i] - b[i]) / abs(b[i]))
+        row["median_rel_param_error"] = float(np.median(errs)) if errs else None
+    return row
 
 
 def main(argv=None) -> int:
@@ -36,69 +104,26 @@ def main(argv=None) -> int:
                     "torque ripple; the encoder resolution divides by it)")
     ap.add_argument("--effects", default=None, help="comma-separated subset (default: the whole library)")
     ap.add_argument("--json", metavar="FILE")
+    add_backend_arguments(ap)
     args = ap.parse_args(argv)
+    backend = backend_from_args(args)
 
-    from huminitive_env.identify import Coulomb, Model, diagnose, fit, make_data
     from huminitive_env.identify.diagnose import DEFAULT_CANDIDATES
-    from huminitive_env.identify.grasp_data import GRASP_NOISE
-    from huminitive_env.identify.grasp_rig import grasp_rig_model
-    from huminitive_env.identify.makedata import Noise
-
-    grasp_effects = {"contact_friction", "pad_viscoelastic"}
-
-    def scaled(base, lvl):
-        return Noise(counts_per_rev=int(base.counts_per_rev / lvl), position_noise_rad=base.position_noise_rad * lvl,
-                     torque_noise_nm=base.torque_noise_nm * lvl)
 
     effects = args.effects.split(",") if args.effects else list(DEFAULT_CANDIDATES)
-    nones = (["none"] if set(effects) - grasp_effects else []) + (["none_grasp"] if set(effects) & grasp_effects
+    nones = (["none"] if set(effects) - GRASP_EFFECTS else []) + (["none_grasp"] if set(effects) & GRASP_EFFECTS
                                                                     else [])
     levels = [float(x) for x in args.noise.split(",")]
-    base = Noise()
-    rows = []
     t0 = time.perf_counter()
-    for lvl in levels:
-        for k in range(args.seeds):
-            seed = args.first_seed + k
-            for name in effects + nones:
-                grasp = name in grasp_effects or name == "none_grasp"
-                hidden = "none" if name.startswith("none") else name
-                if grasp:
-                    nominal, noise = grasp_rig_model("none"), scaled(GRASP_NOISE, lvl)
-                else:
-                    nominal = Model(effects=[Coulomb(torque_nm=0.1)]) if name == "stribeck" else Model()
-                    noise = scaled(base, lvl)
-                try:
-                    meas, ans, truth = make_data(hidden, seed=seed, duration_s=args.duration, nominal=nominal,
-                                                 noise=noise)
-                except ValueError as exc:
-                    rows.append({"effect": name, "noise": lvl, "seed": seed, "error": str(exc)})
-                    continue
-                d = diagnose(meas, nominal)
-                top = d.candidates[0] if d.candidates else None
-                row = {"effect": name, "noise": lvl, "seed": seed, "verdict": d.verdict,
-                       "top": top.effect if top else None, "top_accepted": bool(top and top.accepted),
-                       "seconds": d.seconds}
-                if hidden == "none":
-                    row["false_positive"] = any(c.accepted for c in d.candidates)
-                else:
-                    row["top1"] = bool(top and top.effect == name and top.accepted)
-                    out = fit(meas, nominal, [name])
-                    ef, et = out.model.get(name), truth.get(name)
-                    errs = []
-                    names = out.result.names
-                    k_ = 0
-                    for p in et.params:
-                        a, b = np.atleast_1d(ef.values[p.name]), np.atleast_1d(et.values[p.name])
-                        for i in range(len(b)):
-                            nm = names[k_]
-                            k_ += 1
-                            if nm in out.result.unidentifiable or abs(b[i]) < 1e-12:
-                                continue
-                            errs.append(abs(a[i] - b[i]) / abs(b[i]))
-                    row["median_rel_param_error"] = float(np.median(errs)) if errs else None
-                rows.append(row)
-                print(json.dumps(row), flush=True)
+    jobs = [{"key": job_key(name, f"noise{lvl!r}", f"seed{args.first_seed + k}"), "effect": name, "noise": lvl,
+             "seed": args.first_seed + k, "duration_s": args.duration}
+            for lvl in levels for k in range(args.seeds) for name in effects + nones]
+
+    def line(job, row):
+        if "error" not in row:
+            print(json.dumps(row), flush=True)
+
+    rows = run_jobs(run_case, jobs, backend=backend, out_dir=args.jobs_dir, desc="identify study", on_result=line)
     summary = {}
     for name in effects + nones:
         for lvl in levels:

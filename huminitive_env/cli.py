@@ -14,10 +14,10 @@ from huminitive_env import __version__
 
 
 def _registrars() -> list[Callable[[argparse._SubParsersAction], None]]:
-    from huminitive_env import cli_arm, cli_env
+    from huminitive_env import cli_arm, cli_env, fleet
     from huminitive_env.bondgraph import cli as bondgraph_cli
 
-    return [cli_env.register, cli_arm.register, bondgraph_cli.register]
+    return [cli_env.register, cli_arm.register, bondgraph_cli.register, fleet.register]
 
 
 def build_parser() -> argparse.ArgumentParser:
