@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import logging
 import os
 import re
 import socket
@@ -132,10 +133,15 @@ def backend_from_args(args: argparse.Namespace) -> Backend:
 # ----------------------------------------------------------------------------- execution (worker side)
 def _execute(fn: Callable[[dict], Any], job: dict) -> tuple[str, dict]:
     """Run one job; its result as JSON text and the run's metadata (never part of the result)."""
+    # The BLAS thread count changes sums in the last bit: one thread on every backend. The limit reaches only the
+    # libraries loaded when it is set (each job looks again, about 3 ms), so numpy's and scipy's BLAS are loaded
+    # first: a job that imports scipy inside would otherwise run the first time with a BLAS of all cores.
+    import numpy  # noqa: F401
+    import scipy.linalg  # noqa: F401
     from threadpoolctl import threadpool_limits
 
     t0 = time.perf_counter()
-    with threadpool_limits(limits=1):  # the BLAS thread count changes sums in the last bit: one on every backend
+    with threadpool_limits(limits=1):
         text = json.dumps(fn(job))
     return text, {"seconds": time.perf_counter() - t0, "host": socket.gethostname(), "pid": os.getpid()}
 
@@ -316,16 +322,19 @@ def _worker_pythonpath() -> str:
 def init_ray(backend: Backend) -> bool:
     """Connect this process to ``backend``'s Ray (start a local one) unless it is connected already; True when
     this call connected (then ``ray.shutdown()`` is the caller's). Workers get this process's import folders
-    (:func:`_worker_pythonpath`) and ``MUJOCO_GL`` through the runtime environment."""
+    (:func:`_worker_pythonpath`) and ``MUJOCO_GL`` through the runtime environment. A local Ray's workers run at
+    nice 0 like this process (Ray's default is 15; ``RAY_worker_niceness`` in the environment overrides)."""
     import ray
 
     if ray.is_initialized():
         return False
     os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
+    if not backend.address:  # Ray starts its workers at nice 15: on a busy machine they would get a fraction of
+        os.environ.setdefault("RAY_worker_niceness", "0")  # the CPU a serial run (nice 0) gets
     env_vars = {"PYTHONPATH": _worker_pythonpath()} if _worker_pythonpath() else {}
     if os.environ.get("MUJOCO_GL"):
         env_vars["MUJOCO_GL"] = os.environ["MUJOCO_GL"]
-    kw: dict = dict(include_dashboard=False, log_to_driver=False, logging_level="WARNING",
+    kw: dict = dict(include_dashboard=False, log_to_driver=False, logging_level=logging.WARNING,
                     runtime_env={"env_vars": env_vars} if env_vars else None)
     if backend.address:
         ray.init(address=backend.address, **kw)

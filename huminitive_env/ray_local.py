@@ -69,6 +69,7 @@ class LocalCluster:
     def _spawn(self, args: list[str], log_name: str) -> subprocess.Popen:
         env = dict(os.environ if self.env is None else self.env)
         env.setdefault("RAY_USAGE_STATS_ENABLED", "0")
+        env.setdefault("RAY_worker_niceness", "0")  # as huminitive_env.jobs.init_ray: workers at the driver's nice 0
         log = open(self.temp_dir / log_name, "w")
         try:
             p = subprocess.Popen(_ray_command() + ["start", *args, "--block", "--disable-usage-stats",
