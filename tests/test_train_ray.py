@@ -1,0 +1,61 @@
+"""Training at scale (issue 15, point 4), smoke-tested: ``train/tune.py`` runs a Ray Tune ASHA sweep whose trials are
+``train/train.py`` runs with their own run folders and writes the best configuration; ``train/train_rllib.py``
+trains the unmodified env, by its Gymnasium id, under RLlib's PPO with two env runners for 2000 steps.
+
+Skipped without Ray Tune (``pip install 'huminitive-env[tune]'``) or RLlib (``'huminitive-env[rllib]'``, in an
+environment of its own: RLlib 2.61 pins gymnasium 1.2.2); the ``test`` extra has neither, so CI skips both
+(about 1-2 min each here). Run from ``tests/`` with ``MUJOCO_GL=egl``.
+"""
+
+from __future__ import annotations
+
+import csv
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def _env() -> dict:
+    return dict(os.environ, MUJOCO_GL="egl", RAY_USAGE_STATS_ENABLED="0")
+
+
+def test_tune_asha_sweep_of_train_py_runs(tmp_path):
+    pytest.importorskip("ray.tune")
+    pytest.importorskip("stable_baselines3")
+    out = tmp_path / "tune"
+    proc = subprocess.run([sys.executable, str(REPO / "train" / "tune.py"), "--samples", "2", "--timesteps", "1024",
+                           "--eval-freq", "512", "--eval-episodes", "1", "--out", str(out)],
+                          env=_env(), capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    assert "best trial (mean_reward" in proc.stdout
+    with open(out / "trials.csv", newline="") as f:
+        trials = list(csv.DictReader(f))
+    assert len(trials) == 2 and all(t["status"] == "ok" for t in trials)
+    for t in trials:  # each trial is a train.py run with its own folder, evaluated at 512 and 1024 steps
+        run = Path(t["run_folder"])
+        assert (run / "config.yml").is_file() and (run / "command.txt").is_file()
+        with open(run / "eval_metrics.csv", newline="") as f:
+            assert [int(r["timesteps"]) for r in csv.DictReader(f)][-1] == 1024
+        assert f"learning_rate:{float(t['learning_rate'])!r}" in (run / "command.txt").read_text()
+    best = yaml.safe_load((out / "best.yml").read_text())["Huminitive-PickPlace-v0"]
+    winner = max(trials, key=lambda t: float(t["mean_reward"]))
+    assert best["learning_rate"] == float(winner["learning_rate"]) and best["n_steps"] == int(winner["n_steps"])
+    assert best["env_wrapper"]  # the rest of ppo.yml's block is kept
+
+
+def test_rllib_ppo_trains_the_env_by_its_gym_id(tmp_path):
+    pytest.importorskip("ray.rllib")
+    out = tmp_path / "rllib"
+    proc = subprocess.run([sys.executable, str(REPO / "train" / "train_rllib.py"), "--timesteps", "2000",
+                           "--env-runners", "2", "--out", str(out)], env=_env(), capture_output=True, text=True,
+                          timeout=600)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    with open(out / "metrics.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert int(rows[-1]["env_steps"]) >= 2000 and (out / "checkpoint").is_dir()
