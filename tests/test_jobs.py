@@ -203,3 +203,28 @@ def test_ray_flag_without_ray_says_how_to_install(tmp_path):
                           timeout=120)
     assert proc.returncode != 0 and "pip install 'huminitive-env[ray]'" in proc.stderr
     assert not (tmp_path / "o").exists()
+
+
+# ----------------------------------------------------------------------------- the studies on the runner
+def test_wear_study_jobs_resume_and_processes_agree(tmp_path, capsys):
+    import wear_study
+
+    base = ["--policy", "none", "--episodes", "1", "--hours", "0", "8"]
+    serial = wear_study.main(base + ["--out", str(tmp_path / "a.md"), "--jobs-dir", str(tmp_path / "jobs")])
+    assert sorted(p.name for p in (tmp_path / "jobs").iterdir()) == ["pid_baseline__0h.json", "pid_baseline__8h.json"]
+    again = wear_study.main(base + ["--out", str(tmp_path / "b.md"), "--jobs-dir", str(tmp_path / "jobs")])
+    assert "2 of 2 jobs already finished" in capsys.readouterr().err and again == serial
+    procs = wear_study.main(base + ["--out", str(tmp_path / "c.md"), "--workers", "2"])
+    assert procs == serial and serial["pid_baseline"][1]["factor"] == pytest.approx(5.0)  # 1 + 0.5/h x 8 h
+
+
+def test_identify_study_rows_through_the_runner(tmp_path, capsys):
+    import identify_study
+
+    args = ["--effects", "coulomb", "--seeds", "1", "--noise", "1", "--duration", "4", "--jobs-dir",
+            str(tmp_path / "jobs")]
+    assert identify_study.main(args + ["--json", str(tmp_path / "a.json")]) == 0
+    assert identify_study.main(args + ["--json", str(tmp_path / "b.json")]) == 0
+    assert "2 of 2 jobs already finished" in capsys.readouterr().err
+    a, b = (json.loads((tmp_path / f).read_text()) for f in ("a.json", "b.json"))
+    assert a == b and [r["effect"] for r in a["rows"]] == ["coulomb", "none"] and a["rows"][0]["top1"] is True
