@@ -4,7 +4,7 @@ trains the unmodified env, by its Gymnasium id, under RLlib's PPO with two env r
 
 Skipped without Ray Tune (``pip install 'huminitive-env[tune]'``) or RLlib (``'huminitive-env[rllib]'``, in an
 environment of its own: RLlib 2.61 pins gymnasium 1.2.2); the ``test`` extra has neither, so CI skips both
-(about 1-2 min each here). Run from ``tests/`` with ``MUJOCO_GL=egl``.
+(the Tune one 33-70 s here, the RLlib one 69 s). Run from ``tests/`` with ``MUJOCO_GL=egl``.
 """
 
 from __future__ import annotations
@@ -39,7 +39,7 @@ def test_tune_asha_sweep_of_train_py_runs(tmp_path):
     assert len(trials) == 2 and all(t["status"] == "ok" for t in trials)
     for t in trials:  # each trial is a train.py run with its own folder, evaluated at 512 and 1024 steps
         run = Path(t["run_folder"])
-        assert (run / "config.yml").is_file() and (run / "command.txt").is_file()
+        assert (run / "config.yml").is_file() and (run / "last_model.zip").is_file()  # finished, not cut at max_t
         with open(run / "eval_metrics.csv", newline="") as f:
             assert [int(r["timesteps"]) for r in csv.DictReader(f)][-1] == 1024
         assert f"learning_rate:{float(t['learning_rate'])!r}" in (run / "command.txt").read_text()

@@ -5,7 +5,8 @@ Each trial is one ``train/train.py`` run in a subprocess, with its own run folde
 YAML's block for ``--env`` and the trial's values as ``-params key:value`` overrides. As the run writes
 a row to its ``eval_metrics.csv`` (every ``--eval-freq`` steps) the trial reports it to Tune; ASHA
 (``ray.tune.schedulers.ASHAScheduler``, time attribute ``timesteps``) stops the trials that trail at
-each rung, which ends their train.py process. At the end the best trial's configuration is printed
+each rung, which ends their train.py process (its folder keeps the best model of its evaluations so far; a
+trial that reaches ``--timesteps`` also has ``last_model.zip``). At the end the best trial's configuration is printed
 and written to ``OUT/best.yml`` (the YAML block with the best values, for ``train/train.py -conf``) and
 every trial to ``OUT/trials.csv``.
 
@@ -95,12 +96,13 @@ def trial(config: dict) -> None:
     try:
         while True:
             code = proc.poll()
-            rows = _rows(run / "eval_metrics.csv")
-            for r in rows[seen:]:
+            for r in _rows(run / "eval_metrics.csv")[seen:]:
+                if code is None and int(r["timesteps"]) >= opts["timesteps"]:
+                    break  # Tune ends a trial at max_t: first let train.py save its last model and exit
                 tune.report({"timesteps": int(r["timesteps"]), "mean_reward": float(r["mean_reward"]),
                              "success_rate": float(r["success_rate"]), "damage_rate": float(r["damage_rate"]),
                              "run_folder": str(run)})
-            seen = len(rows)
+                seen += 1
             if code is not None:
                 break
             time.sleep(1.0)
