@@ -227,6 +227,9 @@ def test_cli_make_data_and_diagnose_json(tmp_path, capsys):
     assert main(["fit", str(out), "--add", "viscous", "--out", str(model_file), "--json"]) == 0
     f = json.loads(capsys.readouterr().out)
     assert f["ladder"][1]["mean_heldout_fit_percent"] > f["ladder"][0]["mean_heldout_fit_percent"] + 10
+    # the simulated error a step is kept by (geometric mean over the windows) falls with the missing friction added
+    gm = [s["heldout_sim_window_gm_rmse_rad"] for s in f["ladder"]]
+    assert all(gm[1][j] < gm[0][j] for j in gm[0]), gm
     m = Model.load(model_file)
     assert m.effect_names() == ["viscous"]
 

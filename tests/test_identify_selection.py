@@ -77,3 +77,59 @@ def test_neighbours_with_the_same_torque_are_equivalent_unless_the_evidence_is_d
     # a general effect and the simpler one it contains stay equivalent however the BIC differ: the simpler is named
     nested = _order_equivalents([_cand("load_friction", -150.0, r1), _cand("coulomb", -120.0, r2)], base, test, w)
     assert nested[0].effect == "coulomb" and nested[0].equivalent == ["load_friction"]
+
+
+def test_a_general_friction_that_leaves_far_less_on_the_joints_it_acts_on_is_not_folded_into_the_simpler():
+    """Load-dependent friction on a 2-joint arm whose yaw joint neither explains: the mean over joints of the remaining
+    error hides that Coulomb leaves 20 times more on the loaded joint; joint by joint it does not."""
+    from huminitive_env.identify.diagnose import PARSIMONY_TOL, _rank, _remaining_ratio
+
+    rng = np.random.default_rng(1)
+    base = rng.normal(size=(400, 2))
+    left_lf = np.c_[0.85 * base[:, 0], 0.01 * base[:, 1]]
+    left_co = np.c_[0.85 * base[:, 0], 0.045 * base[:, 1]]  # same on yaw; on the loaded joint 20x the squared error
+
+    def cand(effect, dbic, left):
+        per = {j: 1 - float(np.mean(left[:, i] ** 2) / np.mean(base[:, i] ** 2)) for i, j in enumerate("yb")}
+        return Candidate(effect=effect, action="add", joints=["y", "b"], params={}, intervals={},
+                         heldout_error_reduction=float(np.mean(list(per.values()))), per_joint_reduction=per,
+                         delta_bic=dbic, train_error_reduction=0.5, n_params=2, accepted=True, evidence={},
+                         residual=left)
+
+    lf, co = cand("load_friction", -2500.0, left_lf), cand("coulomb", -550.0, left_co)
+    pooled = lambda c: np.mean([1 - v for v in c.per_joint_reduction.values()])  # noqa: E731
+    assert pooled(co) <= pooled(lf) * (1 + PARSIMONY_TOL)  # the old pooled rule called them the same
+    assert _remaining_ratio(co, lf) > 2 * (1 + PARSIMONY_TOL)
+    ranked = _order_equivalents(_rank([lf, co]), base, np.ones(400, bool), np.ones(2))
+    assert ranked[0].effect == "load_friction" and ranked[0].equivalent == []
+    # on data Coulomb explains as well (the same remainder on both joints), Coulomb is named, load friction beside it
+    lf2 = cand("load_friction", -560.0, left_co * 0.999)
+    ranked = _order_equivalents(_rank([lf2, cand("coulomb", -550.0, left_co)]), base, np.ones(400, bool), np.ones(2))
+    assert ranked[0].effect == "coulomb" and ranked[0].equivalent == ["load_friction"]
+
+
+def _step(label, sim: SimError, tau_rmse=1.0):
+    from huminitive_env.identify.fit import LadderStep
+
+    d = sim.as_dict()
+    return LadderStep(label=label, model=None, heldout_fit_percent={"a": 50.0}, heldout_rmse={"a": tau_rmse},
+                      heldout_sim_rmse=d["rmse"], heldout_sim_window_gm_rmse=d["window_gm_rmse"],
+                      tau_blocks=np.full((9, 1), tau_rmse ** 2), sim_windows=sim.per_window)
+
+
+def test_the_ladder_keeps_a_step_by_the_simulated_measure_diagnose_accepts_it_by():
+    from huminitive_env.identify.fit import step_verdict
+
+    base = _sim([[1.0]] * 15 + [[100.0], [50.0]])
+    fixed = _sim([[1.0]] * 15 + [[0.5], [2.0]])  # a torque limit fixes the two peak windows only
+    gm = fixed.window_gm_rmse
+    assert gm ** 2 / base.window_gm_rmse ** 2 == pytest.approx(window_ratio(base, fixed))
+    floors = (np.zeros(1), np.zeros(1))
+    s0, s1 = _step("nominal", base), _step("+saturation", fixed, tau_rmse=0.9)
+    assert s1.heldout_sim_window_gm_rmse["a"] == pytest.approx(float(gm[0]))
+    ok, reasons, helped = step_verdict(s0, s1, s0, floors)
+    assert ok and helped == ["a"], reasons
+    # the same torque gain with a simulation that is worse in every window is dropped, and says why
+    worse = _step("+saturation", _sim([[1.5]] * 15 + [[150.0], [75.0]]), tau_rmse=0.9)
+    ok, reasons, _ = step_verdict(s0, worse, s0, floors)
+    assert not ok and any("simulated motion error does not fall" in r for r in reasons)

@@ -324,8 +324,12 @@ def _diagnose(meas, model, *, candidates, extra_effects, retune, min_reduction, 
     drift_rep = None
     asym = []
     if acc and acc[0].action == "add" and acc[0].kind == "friction" and acc[0].fitted is not None:
-        c = acc[0]
-        asym = direction_asymmetry(b, c.residual, c.fitted, test)  # the fit's residual, model + fitted effect
+        # the fit's residual (model + fitted effect); a friction law with no dry-friction level of its own (load-
+        # dependent friction's mu r) is asked through the accepted Coulomb / Stribeck fit it contains
+        c = next((x for x in [acc[0]] + acc[1:] if x.action == "add" and x.fitted is not None and x.kind == "friction"
+                  and ({"torque_nm", "peak_nm"} & set(x.fitted.values))), None)
+        if c is not None:
+            asym = direction_asymmetry(b, c.residual, c.fitted, test)
     if acc and drift_check:
         c = acc[0]
         fixed = [e for e in model.effects if not (c.action == "retune" and e.name == c.effect)]
@@ -482,8 +486,8 @@ def _simulation_checks(results: list[Candidate], model: Model, b: Bundle, test: 
 def _rank(results: list[Candidate], tol: float = PARSIMONY_TOL) -> list[Candidate]:
     """Sort by delta BIC; then a simpler candidate moves ahead of a better-scored one that contains it
     (:data:`NESTED`: Stribeck and load-dependent friction contain Coulomb, elasticity and backlash a rotor
-    inertia) when its held-out remaining error (on the joints the two act on) is within ``tol`` (relative)
-    of it: a general effect must not win on data the simpler one explains. Effects that are neighbours but
+    inertia) when its held-out remaining error is within ``tol`` (relative) of it, joint by joint
+    (:func:`_remaining_ratio`): a general effect must not win on data the simpler one explains. Effects that are neighbours but
     not nested (a lag and a delay, a payload and a link mass) are ranked by delta BIC alone, whose
     ``k ln n`` term already charges their parameters."""
     out = sorted(results, key=lambda c: c.delta_bic)
@@ -492,8 +496,7 @@ def _rank(results: list[Candidate], tol: float = PARSIMONY_TOL) -> list[Candidat
         changed = False
         for i in range(len(out) - 1):
             a, b = out[i], out[i + 1]
-            rem_a, rem_b = _remaining_on(a, b), _remaining_on(b, a)
-            if _nests(a, b) and b.accepted and (rem_b <= rem_a * (1 + tol) + 1e-4 or _reduces_to_simpler(a)):
+            if _nests(a, b) and b.accepted and (not _general_decisive(a, b, tol) or _reduces_to_simpler(a)):
                 out[i], out[i + 1] = b, a
                 changed = True
     return out
@@ -571,6 +574,11 @@ def _order_equivalents(results: list[Candidate], base_r, test, w) -> list[Candid
         # and the simpler one it contains stay equivalent (the general one's extra freedom fits what else is there)
         if not (_nests(c, top) or _nests(top, c)) and abs(c.delta_bic - top.delta_bic) >= DECISIVE_BIC:
             return False
+        # nested: the general one leaves clearly less on the joints it acts on (the ranking's own rule, _rank)
+        for gen, simple in ((c, top), (top, c)):
+            if _nests(gen, simple) and gen.effect != simple.effect and not _reduces_to_simpler(gen) and \
+                    _general_decisive(gen, simple):
+                return False
         cols = [names.index(j) for j in set(c.joints) | set(top.joints)] or list(range(len(names)))
         left = min(float(np.linalg.norm(x.residual[test][:, cols] * w[cols])) for x in (c, top))
         return float(np.linalg.norm((c.residual - top.residual)[test][:, cols] * w[cols])) < EQUIVALENT_TOL * left
@@ -637,13 +645,32 @@ def _reduces_to_simpler(c: Candidate) -> bool:
     return all(ci is None or ci[0] <= n[2] for ci in cis)
 
 
-def _remaining_on(c: Candidate, other: Candidate) -> float:
-    """Held-out remaining error of ``c`` (fraction) on the joints either candidate acts on, each
-    joint alike: pooled over all joints, joints neither touches would dilute a real difference."""
-    js = sorted(set(c.joints) | set(other.joints))
+REMAINING_FLOOR = 1e-4
+"""Held-out remaining error fraction below which two candidates' remainders count as equal (a joint explained to
+0.01 % by both does not separate them)."""
+
+
+def _general_decisive(general: Candidate, simple: Candidate, tol: float = PARSIMONY_TOL) -> bool:
+    """Does the general candidate beat the simpler one it contains on both counts: it leaves more than ``tol`` less
+    held-out error joint by joint (:func:`_remaining_ratio`) **and** its delta BIC is lower by :data:`DECISIVE_BIC`
+    or more? Either alone is not enough: a few per cent less on a joint explained to 1 % moves the ratio with no
+    evidence behind it, and on long logs a misfit of the simpler law moves the BIC by tens."""
+    return (_remaining_ratio(simple, general) > 1 + tol and
+            general.delta_bic <= simple.delta_bic - DECISIVE_BIC)
+
+
+def _remaining_ratio(simple: Candidate, general: Candidate) -> float:
+    """How much more held-out error ``simple`` leaves than ``general``: the geometric mean, over the joints either
+    acts on, of the ratio of their remaining error fractions (each plus :data:`REMAINING_FLOOR`). Joint by joint, so
+    a joint neither explains (a yaw axis with little load) does not hide a 20-fold difference on the joints where
+    the general effect acts; 1 when they leave the same."""
+    js = sorted(set(simple.joints) | set(general.joints))
     if not js:
-        return 1 - c.heldout_error_reduction
-    return float(np.mean([1 - c.per_joint_reduction.get(j, 0.0) for j in js]))
+        return ((1 - simple.heldout_error_reduction + REMAINING_FLOOR) /
+                (1 - general.heldout_error_reduction + REMAINING_FLOOR))
+    rs = [(1 - simple.per_joint_reduction.get(j, 0.0) + REMAINING_FLOOR) /
+          (1 - general.per_joint_reduction.get(j, 0.0) + REMAINING_FLOOR) for j in js]
+    return float(np.exp(np.mean(np.log(np.maximum(rs, 1e-12)))))
 
 
 def _n_on_joints(c: Candidate, joints) -> int:
@@ -688,12 +715,12 @@ def _candidate(fit: FitResult, action, b, base_r, train, test, w, joints, min_re
                      per_run_reduction=per_run, outliers=fit.outliers, residual=fit.residual)
 
 
-MIN_CONTRIBUTION = 0.005
-"""An accepted effect must change the held-out torque by at least 0.5 % of the joint's RMS logged torque on some joint
+MIN_CONTRIBUTION = 0.002
+"""An accepted effect must change the held-out torque by at least 0.2 % of the joint's RMS logged torque on some joint
 (RMS of the change its fit makes to the residual): on clean, finely logged data a statistically "strong" friction of
 a thousandth of a newton metre (the simulators' integrators disagreeing) is not a missing effect. Measured on the
-generalization benchmark: the clean-data false positives explained 0.02 % and 0.15 %; but a real 6.9 ms lag on the
-double pendulum (seed 1, delta BIC -113) explains only 0.3 % and is refused too -- a known cost of this floor."""
+generalization benchmark's tuning seeds 0-1: the clean-data false positives this floor removes explained 0.02 % and
+0.15 %; real lags of 6.9-10 ms on the double pendulum explain 0.3-0.44 % (a floor of 0.5 % refused them)."""
 
 
 def _contribution(b: Bundle, base_r, new_r, test) -> dict:

@@ -126,6 +126,10 @@ class LadderStep:
     closed_loop_fit_percent: dict | None = None
     mean_heldout_fit_percent: float = 0.0
     heldout_sim_rmse: dict | None = None
+    heldout_sim_window_gm_rmse: dict | None = None
+    """Per joint [rad, m for slide joints]: geometric mean over the held-out windows of each window's RMS motion
+    error (:attr:`~huminitive_env.identify.validation.SimError.window_gm_rmse`); the simulated error the ladder
+    keeps a step by, as ``diagnose``'s simulation check does."""
     kept: bool = True
     note: str = ""
     tau_blocks: np.ndarray | None = field(default=None, repr=False)
@@ -137,7 +141,9 @@ class LadderStep:
         return {"label": self.label, "model": self.model.describe(), "heldout_fit_percent": self.heldout_fit_percent,
                 "heldout_rmse_nm": self.heldout_rmse, "mean_heldout_fit_percent": self.mean_heldout_fit_percent,
                 "closed_loop_fit_percent": self.closed_loop_fit_percent,
-                "heldout_sim_rmse_rad": self.heldout_sim_rmse, "kept": self.kept, "note": self.note}
+                "heldout_sim_rmse_rad": self.heldout_sim_rmse,
+                "heldout_sim_window_gm_rmse_rad": self.heldout_sim_window_gm_rmse, "kept": self.kept,
+                "note": self.note}
 
 
 @on_single_blas_thread
@@ -169,7 +175,9 @@ def ladder_step(meas: Measurement, label: str, m: Model, *, closed_loop: bool = 
     return LadderStep(label=label, model=m, heldout_fit_percent=fitp,
                       heldout_rmse={j: v["rmse"] for j, v in met.items()}, closed_loop_fit_percent=cl,
                       mean_heldout_fit_percent=float(np.mean(finite)) if finite else float("nan"),
-                      heldout_sim_rmse=se.as_dict()["rmse"] if se is not None else None, tau_blocks=tau_blocks,
+                      heldout_sim_rmse=se.as_dict()["rmse"] if se is not None else None,
+                      heldout_sim_window_gm_rmse=se.as_dict()["window_gm_rmse"] if se is not None else None,
+                      tau_blocks=tau_blocks,
                       sim_windows=se.per_window if se is not None else None, note=sim_note)
 
 
@@ -183,7 +191,10 @@ def step_verdict(prev: LadderStep, new: LadderStep, ref: LadderStep, floors: tup
     """Does ``new`` improve on ``prev``? ``(ok, reasons, helped_joints)``.
 
     Both the held-out torque RMSE and the simulated motion error must fall pooled over the
-    joints (each joint divided by ``ref``'s, the nominal step, so every joint counts alike),
+    joints (each joint divided by ``ref``'s, the nominal step, so every joint counts alike; the
+    simulated error is the geometric mean over the windows, ``heldout_sim_window_gm_rmse``, the
+    measure ``diagnose``'s simulation check uses, so a step ``diagnose`` accepted for a few
+    windows is judged on the same numbers),
     and no joint may rise beyond its noise floor (``floors``: torque [N m], position; plus the
     metric's own sampling noise, :func:`~huminitive_env.identify.validation.significant_rises`).
     """
@@ -212,8 +223,10 @@ def step_verdict(prev: LadderStep, new: LadderStep, ref: LadderStep, floors: tup
     if prev.heldout_sim_rmse is not None and new.heldout_sim_rmse is None:
         reasons.append(f"its model cannot be simulated, so the simulated motion error cannot confirm it ({new.note})")
     if prev.heldout_sim_rmse is not None and new.heldout_sim_rmse is not None:
-        s0, b0 = pooled(prev, "heldout_sim_rmse")
-        s1, b1 = pooled(new, "heldout_sim_rmse")
+        sim_attr = ("heldout_sim_window_gm_rmse" if all(s.heldout_sim_window_gm_rmse is not None
+                                                        for s in (prev, new, ref)) else "heldout_sim_rmse")
+        s0, b0 = pooled(prev, sim_attr)
+        s1, b1 = pooled(new, sim_attr)
         if np.isfinite(s0) and not s1 < s0:
             reasons.append(f"the pooled simulated motion error does not fall ({s0:.4g} -> {s1:.4g} of the nominal's)")
         if prev.sim_windows is not None and new.sim_windows is not None and len(prev.sim_windows):

@@ -149,6 +149,11 @@ def _whiteness_plot(wh, joints):
     return fig
 
 
+def _sim_of(step) -> dict | None:
+    """The simulated held-out error a ladder step is kept by [rad] (geometric mean over the windows)."""
+    return step.heldout_sim_window_gm_rmse or step.heldout_sim_rmse
+
+
 def _ladder_plot(steps, joints):
     """The numbers the loop keeps a step by: held-out torque RMSE [N m] and simulated motion error, per joint."""
     plt = _plt()
@@ -156,11 +161,11 @@ def _ladder_plot(steps, joints):
     x = np.arange(len(steps))
     for j in joints:
         ax[0].plot(x, [s.heldout_rmse[j] for s in steps], marker="o", label=j)
-        if steps[0].heldout_sim_rmse:
-            ax[1].plot(x, [s.heldout_sim_rmse[j] if s.heldout_sim_rmse and s.heldout_sim_rmse[j] is not None
-                           else np.nan for s in steps], marker="o", label=j)
+        sims = [_sim_of(s) for s in steps]
+        if sims[0]:
+            ax[1].plot(x, [d[j] if d and d.get(j) is not None else np.nan for d in sims], marker="o", label=j)
     for a, t in zip(ax, ("held-out torque RMSE [N m] (inverse dynamics)",
-                         "held-out simulated motion RMSE [rad] (0.25 s open-loop windows)")):
+                         "held-out simulated motion RMSE [rad] (0.25 s open-loop windows, geometric mean)")):
         a.set_xticks(x, [s.label for s in steps], rotation=20, fontsize=8)
         a.set_yscale("log")
         a.set_title(t, fontsize=9)
@@ -242,7 +247,7 @@ def build_html(meas: Measurement, model: Model, comp: Comparison, diag: Diagnosi
         parts.append("<h2>Ladder: add the effect, refit, watch the error fall</h2>")
         rows = []
         for s in loop.ladder:
-            sim = s.heldout_sim_rmse or {}
+            sim = _sim_of(s) or {}
             rows.append([s.label, s.model.describe(), f"{s.mean_heldout_fit_percent:.2f}"] +
                         [_fmt(s.heldout_rmse[j]) for j in joints] + [_fmt(sim.get(j)) for j in joints])
         parts.append(_table(["step", "model", "mean held-out fit %"] + [f"RMSE {j} [N m]" for j in joints] +

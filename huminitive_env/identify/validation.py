@@ -88,6 +88,9 @@ def null_in_interval(e: Effect, intervals: dict, ctx, u: np.ndarray | None = Non
     return (checked > 0 and excluded == 0), notes
 
 
+_TINY = 1e-300  # [rad^2] a window's mean squared error below this counts as this (log of zero)
+
+
 @dataclass
 class SimError:
     """Simulation-based held-out error of one model: per-joint RMS of the windowed motion error."""
@@ -101,8 +104,23 @@ class SimError:
     per_window: np.ndarray | None = None
     """Mean squared error of each window ``(windows, n_joints)`` (for paired comparisons)."""
 
+    @property
+    def window_gm_rmse(self) -> np.ndarray:
+        """Per joint [rad, or m]: the geometric mean over the windows of each window's RMS error. Every window counts
+        alike (an effect met in a few windows shows, one run-away window does not decide it), and the ratio of two
+        models' values squared is :func:`window_ratio`'s per-joint term, so steps compared through it stay
+        consistent."""
+        if self.per_window is None or not len(self.per_window):
+            return np.array(self.rmse, float)
+        pw = np.asarray(self.per_window, float)
+        if not np.all(np.isfinite(pw)):
+            return np.full(pw.shape[1], np.inf)
+        return np.sqrt(np.exp(np.mean(np.log(np.maximum(pw, _TINY)), axis=0)))
+
     def as_dict(self) -> dict:
+        gm = self.window_gm_rmse
         return {"rmse": {j: (float(x) if np.isfinite(x) else None) for j, x in zip(self.joints, self.rmse)},
+                "window_gm_rmse": {j: (float(x) if np.isfinite(x) else None) for j, x in zip(self.joints, gm)},
                 "windows": self.windows, "diverged": self.diverged}
 
 
@@ -189,14 +207,13 @@ def window_ratio(base: SimError, new: SimError) -> float:
     if base.per_window is None or new.per_window is None or len(base.per_window) != len(new.per_window):
         ok_j = np.isfinite(base.rmse) & (base.rmse > 0)
         return float(np.mean((new.rmse[ok_j] / base.rmse[ok_j]) ** 2)) if ok_j.any() else np.inf
-    pb, pn = np.asarray(base.per_window), np.asarray(new.per_window)
-    if not (np.all(np.isfinite(pn)) and np.all(np.isfinite(pb))):
+    gb, gn = base.window_gm_rmse, new.window_gm_rmse
+    if not (np.all(np.isfinite(gn)) and np.all(np.isfinite(gb))):
         return np.inf
-    tiny = 1e-300
-    ok_j = np.all(pb > tiny, axis=0)
+    ok_j = np.asarray(base.per_window).min(axis=0) > _TINY
     if not ok_j.any():
         return np.inf
-    return float(np.mean(np.exp(np.mean(np.log(np.maximum(pn[:, ok_j], tiny) / pb[:, ok_j]), axis=0))))
+    return float(np.mean((gn[ok_j] / gb[ok_j]) ** 2))
 
 
 def significant_rises(before: np.ndarray, after: np.ndarray, floor: np.ndarray, rel: float = 0.02,
