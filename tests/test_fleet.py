@@ -67,6 +67,17 @@ def test_ray_gives_the_same_diagnoses(fleet, capsys):
     assert strip(ray) == strip(serial)
 
 
+def test_huminitive_id_has_the_same_fleet_command(fleet, capsys):
+    """``huminitive-id diagnose-fleet`` is the same command as ``huminitive diagnose-fleet``: the same JSON."""
+    logs = _logs(fleet)[:1]
+    capsys.readouterr()
+    assert cli(["diagnose-fleet", *logs, "--json"]) == 0
+    a = json.loads(capsys.readouterr().out)
+    assert id_cli(["diagnose-fleet", *logs, "--json"]) == 0
+    b = json.loads(capsys.readouterr().out)
+    assert a["logs"] == b["logs"] and a["logs"][0]["missing_effect"] == "coulomb"
+
+
 def test_bad_options_are_refused_before_any_job(fleet, capsys):
     assert cli(["diagnose-fleet", _logs(fleet)[0], "--diagnose-args=--no-such-option"]) == 2
     assert "--diagnose-args" in capsys.readouterr().err

@@ -389,6 +389,9 @@ def build_parser() -> argparse.ArgumentParser:
                    "(failure_map.png, ladder.png, overlay_<mode>.png, ...)")
     _loss_arg(s)
     s.set_defaults(func=cmd_report)
+    from huminitive_env import fleet  # diagnose on many robots' logs, one job each (also `huminitive diagnose-fleet`)
+
+    fleet.register(sub)
     return p
 
 
