@@ -10,6 +10,7 @@ environment of its own: RLlib 2.61 pins gymnasium 1.2.2); the ``test`` extra has
 from __future__ import annotations
 
 import csv
+import importlib
 import os
 import subprocess
 import sys
@@ -25,8 +26,18 @@ def _env() -> dict:
     return dict(os.environ, MUJOCO_GL="egl", RAY_USAGE_STATS_ENABLED="0")
 
 
+def _require(module: str) -> None:
+    """Skip unless ``module`` imports. Not ``pytest.importorskip``: with ``ray[default]`` but not
+    ``ray[tune]`` installed (the test extra), ``import ray.tune`` raises a plain ImportError
+    (pandas missing), which importorskip does not skip."""
+    try:
+        importlib.import_module(module)
+    except ImportError as exc:
+        pytest.skip(f"{module} does not import ({exc})")
+
+
 def test_tune_asha_sweep_of_train_py_runs(tmp_path):
-    pytest.importorskip("ray.tune")
+    _require("ray.tune")
     pytest.importorskip("stable_baselines3")
     out = tmp_path / "tune"
     proc = subprocess.run([sys.executable, str(REPO / "train" / "tune.py"), "--samples", "2", "--timesteps", "1024",
@@ -50,7 +61,7 @@ def test_tune_asha_sweep_of_train_py_runs(tmp_path):
 
 
 def test_rllib_ppo_trains_the_env_by_its_gym_id(tmp_path):
-    pytest.importorskip("ray.rllib")
+    _require("ray.rllib")
     out = tmp_path / "rllib"
     proc = subprocess.run([sys.executable, str(REPO / "train" / "train_rllib.py"), "--timesteps", "2000",
                            "--env-runners", "2", "--out", str(out)], env=_env(), capture_output=True, text=True,
