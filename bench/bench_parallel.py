@@ -7,7 +7,9 @@ through the same job functions the commands use (``huminitive_env.jobs.run_jobs`
 * ``evaluate``: ``eval/evaluate.py``'s grid (``run_job``): the PID baseline and the shipped residual policy
   x egg, tomato x nominal, friction x0.7, friction x1.3, ``--episodes`` episodes per job;
 * ``identify``: ``eval/identify_study.py``'s cases (``run_case``): every library effect hidden once plus
-  the clean data (arm and grasp rig), ``--study-seeds`` seeds at noise x1, ``--duration`` s logs.
+  the clean data (arm and grasp rig), ``--study-seeds`` seeds at noise x1 (default 3: 57 jobs; with one seed,
+  19 jobs on 2 workers leave the last round with one job and about 3 % of the run idle on one core, and the
+  two jobs that run side by side each take about 15 % longer than alone on this machine), ``--duration`` s logs.
 
 Reported per study: serial wall time, Ray wall time without and with the local Ray's start-up, the
 speed-ups, and that every job's result is the same as the serial one (wall-clock fields aside). Then the
@@ -15,7 +17,7 @@ Ray path's per-job overhead: ``--tiny`` jobs that return at once, their wall tim
 serially (throughput cost), and the round trip of one job. Last, from the measured mean and longest job
 time of the identification study and that overhead, the study's estimated time on 10 and 100 nodes.
 
-    python bench/bench_parallel.py                        # ~5-10 min on 2 cores
+    python bench/bench_parallel.py                        # ~8-12 min on 2 cores
     python bench/bench_parallel.py --episodes 2 --study-seeds 1 --json bench.json
 
 The machine is measured as it is: another process's load slows the Ray run more than the serial one (it
@@ -100,7 +102,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--workers", type=int, default=2, help="CPUs of the local Ray (default 2)")
     ap.add_argument("--episodes", type=int, default=4, help="episodes per evaluation job (default 4)")
-    ap.add_argument("--study-seeds", type=int, default=1, help="seeds of the identification study (default 1)")
+    ap.add_argument("--study-seeds", type=int, default=3, help="seeds of the identification study (default 3)")
     ap.add_argument("--duration", type=float, default=8.0, help="identification log length [s] (default 8)")
     ap.add_argument("--tiny", type=int, default=200, help="jobs of the overhead measurement (default 200)")
     ap.add_argument("--estimate-jobs", type=int, default=136,
