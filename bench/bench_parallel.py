@@ -78,15 +78,8 @@ def tiny(job: dict) -> dict:
     return {"seed": job["seed"]}
 
 
-def _timed_serial(fn, jobs, folder: Path):
-    from huminitive_env.jobs import run_jobs
-
-    t0 = time.perf_counter()
-    res = run_jobs(fn, jobs, out_dir=folder, progress=False)
-    return res, time.perf_counter() - t0
-
-
-def _timed_ray(fn, jobs, backend, folder: Path):
+def _timed(fn, jobs, folder: Path, backend=None):
+    """``run_jobs`` on ``backend`` (None: serial) and its wall time [s]."""
     from huminitive_env.jobs import run_jobs
 
     t0 = time.perf_counter()
@@ -132,13 +125,13 @@ def main(argv=None) -> int:
                "identify": lambda: identify_jobs(args.study_seeds, args.duration)}
     for name in [s for s in args.only.split(",") if s]:
         fn, jobs = studies[name]()
-        ser, t_ser = _timed_serial(fn, jobs, tmp / f"{name}_serial")
+        ser, t_ser = _timed(fn, jobs, tmp / f"{name}_serial")
         secs = _job_seconds(tmp / f"{name}_serial")
         t1 = time.perf_counter()
         init_ray(backend)
         t_start = time.perf_counter() - t1
         try:
-            par, t_ray = _timed_ray(fn, jobs, backend, tmp / f"{name}_ray")
+            par, t_ray = _timed(fn, jobs, tmp / f"{name}_ray", backend)
         finally:
             ray.shutdown()
         same = _strip(par) == _strip(ser)

@@ -392,7 +392,6 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     if args.rescore:
         return rescore(args)
-    _setup_toolkit(args.toolkit_root)
     lib = library_names()
     robots = args.robots.split(",") if args.robots else (list(QUICK_ROBOTS) if args.quick else list(S.ROBOTS))
     cases = args.cases.split(",") if args.cases else (list(QUICK_CASES) if args.quick else default_cases(lib))

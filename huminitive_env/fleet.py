@@ -31,8 +31,10 @@ __all__ = ["register", "diagnose_log", "fleet_table"]
 
 def _fingerprint(path: Path) -> str:
     """sha256 of the log's files (CSV and sidecar, or every file of a folder): a changed log is a new job."""
+    from huminitive_env.identify.io import sidecar_path
+
     h = hashlib.sha256()
-    files = sorted(p for p in path.rglob("*") if p.is_file()) if path.is_dir() else [path, path.with_suffix(".json")]
+    files = sorted(p for p in path.rglob("*") if p.is_file()) if path.is_dir() else [path, sidecar_path(path)]
     for f in files:
         if f.is_file():
             h.update(f.name.encode())

@@ -331,7 +331,8 @@ def init_ray(backend: Backend) -> bool:
     os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
     if not backend.address:  # Ray starts its workers at nice 15: on a busy machine they would get a fraction of
         os.environ.setdefault("RAY_worker_niceness", "0")  # the CPU a serial run (nice 0) gets
-    env_vars = {"PYTHONPATH": _worker_pythonpath()} if _worker_pythonpath() else {}
+    pythonpath = _worker_pythonpath()
+    env_vars = {"PYTHONPATH": pythonpath} if pythonpath else {}
     if os.environ.get("MUJOCO_GL"):
         env_vars["MUJOCO_GL"] = os.environ["MUJOCO_GL"]
     kw: dict = dict(include_dashboard=False, log_to_driver=False, logging_level=logging.WARNING,

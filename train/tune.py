@@ -185,13 +185,14 @@ def main(argv=None) -> int:
     header = (f"# train/tune.py: best of {len(list(results))} trials by {args.metric} "
               f"({best.metrics[args.metric]:.4g} at {best.metrics['timesteps']} steps; run {best.metrics['run_folder']})\n")
     write_text_atomic(out / "best.yml", header + yaml.safe_dump(tuned, sort_keys=False))
-    fields = ["trial", "status", "timesteps", "mean_reward", "success_rate", "damage_rate", *space(), "run_folder"]
+    searched = list(space())
+    fields = ["trial", "status", "timesteps", "mean_reward", "success_rate", "damage_rate", *searched, "run_folder"]
     lines = [",".join(fields)]
     for r in results:
         m = r.metrics or {}
         row = {"trial": m.get("trial_id", ""), "status": "error" if r.error else "ok", **{k: m.get(k, "") for k in (
             "timesteps", "mean_reward", "success_rate", "damage_rate", "run_folder")},
-            **{k: r.config.get(k, "") for k in space()}}
+            **{k: r.config.get(k, "") for k in searched}}
         lines.append(",".join("" if isinstance(row[f], float) and not math.isfinite(row[f]) else str(row[f])
                               for f in fields))
     write_text_atomic(out / "trials.csv", "\n".join(lines) + "\n")

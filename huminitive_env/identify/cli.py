@@ -279,7 +279,7 @@ def cmd_fit(args) -> int:
     lines = [f"{'step':22s} {'held-out fit % (mean)':>22s}   per joint: fit %, torque RMSE [N m], simulated "
              f"motion RMSE [rad] (geometric mean over the windows)"]
     for s in steps:
-        sim = s.heldout_sim_window_gm_rmse or s.heldout_sim_rmse or {}
+        sim = s.sim_error_kept_by or {}
         lines.append(f"{s.label:22s} {s.mean_heldout_fit_percent:22.2f}   " +
                      "  ".join(f"{j} {v:.1f} / {s.heldout_rmse[j]:.3g}" +
                                (f" / {sim[j]:.3g}" if sim.get(j) is not None else "")

@@ -326,7 +326,7 @@ def _diagnose(meas, model, *, candidates, extra_effects, retune, min_reduction, 
     if acc and acc[0].action == "add" and acc[0].kind == "friction" and acc[0].fitted is not None:
         # the fit's residual (model + fitted effect); a friction law with no dry-friction level of its own (load-
         # dependent friction's mu r) is asked through the accepted Coulomb / Stribeck fit it contains
-        c = next((x for x in [acc[0]] + acc[1:] if x.action == "add" and x.fitted is not None and x.kind == "friction"
+        c = next((x for x in acc if x.action == "add" and x.fitted is not None and x.kind == "friction"
                   and ({"torque_nm", "peak_nm"} & set(x.fitted.values))), None)
         if c is not None:
             asym = direction_asymmetry(b, c.residual, c.fitted, test)
@@ -486,8 +486,8 @@ def _simulation_checks(results: list[Candidate], model: Model, b: Bundle, test: 
 def _rank(results: list[Candidate], tol: float = PARSIMONY_TOL) -> list[Candidate]:
     """Sort by delta BIC; then a simpler candidate moves ahead of a better-scored one that contains it
     (:data:`NESTED`: Stribeck and load-dependent friction contain Coulomb, elasticity and backlash a rotor
-    inertia) when its held-out remaining error is within ``tol`` (relative) of it, joint by joint
-    (:func:`_remaining_ratio`): a general effect must not win on data the simpler one explains. Effects that are neighbours but
+    inertia) unless the general one wins on both counts (:func:`_general_wins`: more than ``tol`` less held-out
+    error joint by joint, and a decisive delta BIC): a general effect must not win on data the simpler one explains. Effects that are neighbours but
     not nested (a lag and a delay, a payload and a link mass) are ranked by delta BIC alone, whose
     ``k ln n`` term already charges their parameters."""
     out = sorted(results, key=lambda c: c.delta_bic)
@@ -496,7 +496,7 @@ def _rank(results: list[Candidate], tol: float = PARSIMONY_TOL) -> list[Candidat
         changed = False
         for i in range(len(out) - 1):
             a, b = out[i], out[i + 1]
-            if _nests(a, b) and b.accepted and (not _general_decisive(a, b, tol) or _reduces_to_simpler(a)):
+            if _nests(a, b) and b.accepted and not _general_wins(a, b, tol):
                 out[i], out[i + 1] = b, a
                 changed = True
     return out
@@ -576,8 +576,7 @@ def _order_equivalents(results: list[Candidate], base_r, test, w) -> list[Candid
             return False
         # nested: the general one leaves clearly less on the joints it acts on (the ranking's own rule, _rank)
         for gen, simple in ((c, top), (top, c)):
-            if _nests(gen, simple) and gen.effect != simple.effect and not _reduces_to_simpler(gen) and \
-                    _general_decisive(gen, simple):
+            if _nests(gen, simple) and gen.effect != simple.effect and _general_wins(gen, simple):
                 return False
         cols = [names.index(j) for j in set(c.joints) | set(top.joints)] or list(range(len(names)))
         left = min(float(np.linalg.norm(x.residual[test][:, cols] * w[cols])) for x in (c, top))
@@ -650,12 +649,13 @@ REMAINING_FLOOR = 1e-4
 0.01 % by both does not separate them)."""
 
 
-def _general_decisive(general: Candidate, simple: Candidate, tol: float = PARSIMONY_TOL) -> bool:
+def _general_wins(general: Candidate, simple: Candidate, tol: float = PARSIMONY_TOL) -> bool:
     """Does the general candidate beat the simpler one it contains on both counts: it leaves more than ``tol`` less
     held-out error joint by joint (:func:`_remaining_ratio`) **and** its delta BIC is lower by :data:`DECISIVE_BIC`
-    or more? Either alone is not enough: a few per cent less on a joint explained to 1 % moves the ratio with no
-    evidence behind it, and on long logs a misfit of the simpler law moves the BIC by tens."""
-    return (_remaining_ratio(simple, general) > 1 + tol and
+    or more; and it does not reduce to the simpler one (:func:`_reduces_to_simpler`)? Either count alone is not
+    enough: a few per cent less on a joint explained to 1 % moves the ratio with no evidence behind it, and on long
+    logs a misfit of the simpler law moves the BIC by tens."""
+    return (not _reduces_to_simpler(general) and _remaining_ratio(simple, general) > 1 + tol and
             general.delta_bic <= simple.delta_bic - DECISIVE_BIC)
 
 

@@ -137,6 +137,12 @@ class LadderStep:
     sim_windows: np.ndarray | None = field(default=None, repr=False)
     """Mean squared simulated motion error per held-out window ``(windows, n_joints)``."""
 
+    @property
+    def sim_error_kept_by(self) -> dict | None:
+        """Per joint [rad]: the simulated held-out error the ladder keeps this step by (the geometric mean over the
+        windows; the median window's when only that is known)."""
+        return self.heldout_sim_window_gm_rmse or self.heldout_sim_rmse
+
     def as_dict(self) -> dict:
         return {"label": self.label, "model": self.model.describe(), "heldout_fit_percent": self.heldout_fit_percent,
                 "heldout_rmse_nm": self.heldout_rmse, "mean_heldout_fit_percent": self.mean_heldout_fit_percent,
@@ -168,6 +174,7 @@ def ladder_step(meas: Measurement, label: str, m: Model, *, closed_loop: bool = 
             se = simulation_error(m, b, test, sim_window_s)
         except ValueError as exc:  # a model that cannot be simulated (a negative payload mass)
             sim_note = f"not simulated: {exc}"
+    sim = se.as_dict() if se is not None else None
     fitp = {j: v["fit_percent"] for j, v in met.items()}
     finite = [v for v in fitp.values() if np.isfinite(v)]
     blk = np.floor((b.t - b.t[0]) / BLOCK_S).astype(int)
@@ -175,8 +182,8 @@ def ladder_step(meas: Measurement, label: str, m: Model, *, closed_loop: bool = 
     return LadderStep(label=label, model=m, heldout_fit_percent=fitp,
                       heldout_rmse={j: v["rmse"] for j, v in met.items()}, closed_loop_fit_percent=cl,
                       mean_heldout_fit_percent=float(np.mean(finite)) if finite else float("nan"),
-                      heldout_sim_rmse=se.as_dict()["rmse"] if se is not None else None,
-                      heldout_sim_window_gm_rmse=se.as_dict()["window_gm_rmse"] if se is not None else None,
+                      heldout_sim_rmse=sim["rmse"] if sim is not None else None,
+                      heldout_sim_window_gm_rmse=sim["window_gm_rmse"] if sim is not None else None,
                       tau_blocks=tau_blocks,
                       sim_windows=se.per_window if se is not None else None, note=sim_note)
 

@@ -149,11 +149,6 @@ def _whiteness_plot(wh, joints):
     return fig
 
 
-def _sim_of(step) -> dict | None:
-    """The simulated held-out error a ladder step is kept by [rad] (geometric mean over the windows)."""
-    return step.heldout_sim_window_gm_rmse or step.heldout_sim_rmse
-
-
 def _ladder_plot(steps, joints):
     """The numbers the loop keeps a step by: held-out torque RMSE [N m] and simulated motion error, per joint."""
     plt = _plt()
@@ -161,7 +156,7 @@ def _ladder_plot(steps, joints):
     x = np.arange(len(steps))
     for j in joints:
         ax[0].plot(x, [s.heldout_rmse[j] for s in steps], marker="o", label=j)
-        sims = [_sim_of(s) for s in steps]
+        sims = [s.sim_error_kept_by for s in steps]
         if sims[0]:
             ax[1].plot(x, [d[j] if d and d.get(j) is not None else np.nan for d in sims], marker="o", label=j)
     for a, t in zip(ax, ("held-out torque RMSE [N m] (inverse dynamics)",
@@ -247,7 +242,7 @@ def build_html(meas: Measurement, model: Model, comp: Comparison, diag: Diagnosi
         parts.append("<h2>Ladder: add the effect, refit, watch the error fall</h2>")
         rows = []
         for s in loop.ladder:
-            sim = _sim_of(s) or {}
+            sim = s.sim_error_kept_by or {}
             rows.append([s.label, s.model.describe(), f"{s.mean_heldout_fit_percent:.2f}"] +
                         [_fmt(s.heldout_rmse[j]) for j in joints] + [_fmt(sim.get(j)) for j in joints])
         parts.append(_table(["step", "model", "mean held-out fit %"] + [f"RMSE {j} [N m]" for j in joints] +
