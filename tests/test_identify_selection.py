@@ -108,6 +108,50 @@ def test_a_general_friction_that_leaves_far_less_on_the_joints_it_acts_on_is_not
     assert ranked[0].effect == "coulomb" and ranked[0].equivalent == ["load_friction"]
 
 
+
+def test_a_general_transmission_whose_simulated_motion_is_worse_does_not_beat_the_rotor_inertia_it_contains():
+    """Elasticity removes decisively more held-out torque error than armature (it contains it), but the motion it
+    simulates is worse: the torque gain is an artefact (the filtered acceleration), armature is named. Simulated
+    alike, the torque evidence decides: elasticity is named."""
+    from huminitive_env.identify.diagnose import _rank
+
+    rng = np.random.default_rng(2)
+    base = rng.normal(size=(400, 1))
+
+    def cand(effect, dbic, left_frac, sim_ratio, n_params):
+        c = _cand(effect, dbic, left_frac * base, n_params)
+        c.per_joint_reduction = {"a": 1 - left_frac ** 2}
+        c.heldout_error_reduction = 1 - left_frac ** 2
+        c.sim_check = {"pooled_ratio": sim_ratio}
+        if effect == "elasticity":  # a compliance clearly above zero: it does not reduce to armature
+            c.intervals = {"compliance_rad_per_nm": {"a": (0.0012, 0.0021)}}
+        return c
+
+    worse = _rank([cand("elasticity", -395.0, 0.22, 0.229, 2), cand("armature", -331.0, 0.30, 0.191, 1)])
+    assert [c.effect for c in worse] == ["armature", "elasticity"]
+    alike = _rank([cand("elasticity", -355.0, 0.08, 0.0461, 2), cand("armature", -55.0, 0.61, 0.0461, 1)])
+    assert [c.effect for c in alike] == ["elasticity", "armature"]
+
+
+def test_a_parameter_charge_alone_does_not_make_two_candidates_distinct():
+    """A 4-parameter payload and a 1-parameter link mass that leave the same held-out torque differ in delta BIC by
+    the parameter charge alone (more than DECISIVE_BIC): they are equivalent, the simpler one named. A data term
+    decisively better keeps the payload first and distinct."""
+    rng = np.random.default_rng(3)
+    base = rng.normal(size=(300, 1))
+    r1 = 0.03 * rng.normal(size=(300, 1))
+    r2 = r1 + 0.001 * rng.normal(size=(300, 1))
+    test, w = np.ones(300, bool), np.ones(1)
+    lm, pl = _cand("link_mass", -794.0, r1), _cand("payload", -779.0, r2, n_params=4)
+    lm.delta_bic_data, pl.delta_bic_data = -800.0, -803.0  # the charge: 6 for one parameter, 24 for four
+    out = _order_equivalents([lm, pl], base, test, w)
+    assert out[0].effect == "link_mass" and out[0].equivalent == ["payload"]
+    lm2, pl2 = _cand("link_mass", -632.7, r1), _cand("payload", -636.0, r2, n_params=4)
+    lm2.delta_bic_data, pl2.delta_bic_data = -638.7, -660.0
+    out = _order_equivalents([pl2, lm2], base, test, w)
+    assert out[0].effect == "payload" and out[0].equivalent == []
+
+
 def _step(label, sim: SimError, tau_rmse=1.0):
     from huminitive_env.identify.fit import LadderStep
 

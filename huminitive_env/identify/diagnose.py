@@ -97,6 +97,8 @@ class Candidate:
     """Simulation-based held-out error without / with the candidate (actuator, sensor, transmission, user effects)."""
     equivalent: list = field(default_factory=list)
     """Accepted candidates that predict the held-out torque the same (this data cannot tell them apart)."""
+    delta_bic_data: float | None = None
+    """The delta BIC's data term, without the ``k ln n`` parameter charge: the evidence the held-out torque gives."""
     residual: np.ndarray | None = field(default=None, repr=False)
 
     def as_dict(self) -> dict:
@@ -108,7 +110,8 @@ class Candidate:
              "accepted": self.accepted, "evidence": self.evidence, "seconds": self.seconds,
              "unidentifiable": self.unidentifiable, "rejected_because": self.rejected_because,
              "null_in_interval": self.null_in_interval, "sim_check": self.sim_check,
-             "per_run_reduction": self.per_run_reduction, "equivalent": self.equivalent}
+             "per_run_reduction": self.per_run_reduction, "equivalent": self.equivalent,
+             "delta_bic_data": self.delta_bic_data}
         if self.action == "retune":
             d["nominal_params"] = self.nominal_params
             d["off_parameters"] = self.off_parameters
@@ -201,10 +204,11 @@ def _score(b: Bundle, base_r, new_r, train, test, w, k, joints, effect_joints, m
     tr_n = np.sum((new_r[train] * w) ** 2)
     tau = integrated_time(new_r[test])
     dbic = bic_delta(sse_n, sse_b, int(test.sum()), k, tau)
+    dbic_data = bic_delta(sse_n, sse_b, int(test.sum()), 0, tau)
     # (an effect on one joint can change every joint's residual: report all joints it helps)
     sig_joints = [j for j, x in zip(joints, per) if x >= min_reduction / 2]
     return red_pooled, {j: float(x) for j, x in zip(joints, per)}, dbic, 1 - tr_n / max(tr_b, 1e-300), sig_joints, \
-        float(per.max())
+        float(per.max()), dbic_data
 
 
 def _evidence(e: Effect, b: Bundle, base_r, new_r, test, joints) -> dict:
@@ -457,12 +461,8 @@ def _simulation_checks(results: list[Candidate], model: Model, b: Bundle, test: 
         return None
     _, floor_q = noise_floors(b, test)
     for c in todo:
-        if c.action == "add":
-            cand_model = model.with_effects(list(model.effects) + [c.fitted])
-        else:
-            cand_model = model.with_effects([c.fitted if e.name == c.effect else e for e in model.effects])
         try:
-            new = simulation_error(cand_model, b, test, window_s)
+            new = simulation_error(_candidate_model(model, c), b, test, window_s)
         except ValueError as exc:
             c.accepted = False
             c.rejected_because.append(f"its model cannot be simulated: {exc}")
@@ -480,7 +480,28 @@ def _simulation_checks(results: list[Candidate], model: Model, b: Bundle, test: 
             if rises:
                 why += f"; worse on {', '.join(rises)}"
             c.rejected_because.append(why + ("" if not np.isfinite(ratio) else ")"))
+    # the simpler effect an accepted general one contains (a rotor inertia inside a compliant transmission or one
+    # with a gap) is simulated too, for reference only (it is not an actuator effect and is not gated): the general
+    # effect must not simulate the motion worse than its special case does (_general_wins)
+    simpler = {_nesting(c)[0] for c in todo if c.accepted and _nesting(c)}
+    for c in results:
+        if c.accepted and c.sim_check is None and c.effect in simpler and c.fitted is not None:
+            try:
+                new = simulation_error(_candidate_model(model, c), b, test, window_s)
+            except ValueError:
+                continue
+            ratio = window_ratio(base, new)
+            c.sim_check = {"window_s": window_s, "windows": new.windows, "without": base.as_dict()["rmse"],
+                           "with": new.as_dict()["rmse"], "pooled_ratio": ratio if np.isfinite(ratio) else None,
+                           "reference_only": True}
     return base
+
+
+def _candidate_model(model: Model, c: Candidate) -> Model:
+    """The starting model with the candidate's fitted effect added (or, for a retune, in place of the old one)."""
+    if c.action == "add":
+        return model.with_effects(list(model.effects) + [c.fitted])
+    return model.with_effects([c.fitted if e.name == c.effect else e for e in model.effects])
 
 
 def _rank(results: list[Candidate], tol: float = PARSIMONY_TOL) -> list[Candidate]:
@@ -552,8 +573,9 @@ EQUIVALENT_TOL = 0.3
 by less than 30 % of the error either leaves (weighted norms; what is left is mostly noise): e.g. a payload, a mass
 error of the last link and a torque gain on a single pendulum all scale its gravity and inertia torque. Not
 equivalent when the simulated held-out motion tells them apart (:data:`SIM_DISTINCT_RATIO`) or, for effects that do
-not contain one another, when their delta BIC differ by :data:`DECISIVE_BIC` or more (the data prefer one strongly,
-however small the difference looks)."""
+not contain one another, when the data terms of their delta BIC (:attr:`Candidate.delta_bic_data`, without the
+parameter charge) differ by :data:`DECISIVE_BIC` or more (the data prefer one strongly, however small the difference
+looks). The parameter charge then names the simpler of equivalent candidates; it does not make them distinct."""
 DECISIVE_BIC = 10.0
 """A delta-BIC difference this large is strong evidence (Kass and Raftery, 1995): the same threshold as acceptance."""
 
@@ -570,9 +592,11 @@ def _order_equivalents(results: list[Candidate], base_r, test, w) -> list[Candid
     def same(c) -> bool:  # on the joints the two act on: joints neither touches would dilute the difference
         if _sim_distinct(c, top):
             return False
-        # not nested (a lag and a delay, a gain and a mass): a decisive delta BIC tells them apart; a general effect
-        # and the simpler one it contains stay equivalent (the general one's extra freedom fits what else is there)
-        if not (_nests(c, top) or _nests(top, c)) and abs(c.delta_bic - top.delta_bic) >= DECISIVE_BIC:
+        # not nested (a lag and a delay, a gain and a mass): a decisive difference in what the data say (the delta
+        # BIC's data term: the parameter charge separates a 4-parameter payload from a 1-parameter mass error that
+        # fits the same) tells them apart; a general effect and the simpler one it contains stay equivalent (the
+        # general one's extra freedom fits what else is there)
+        if not (_nests(c, top) or _nests(top, c)) and abs(_data_term(c) - _data_term(top)) >= DECISIVE_BIC:
             return False
         # nested: the general one leaves clearly less on the joints it acts on (the ranking's own rule, _rank)
         for gen, simple in ((c, top), (top, c)):
@@ -602,6 +626,10 @@ def _order_equivalents(results: list[Candidate], base_r, test, w) -> list[Candid
         i, k = results.index(top), results.index(best)
         results[i], results[k] = best, top
     return results
+
+
+def _data_term(c: Candidate) -> float:
+    return c.delta_bic if c.delta_bic_data is None else c.delta_bic_data
 
 
 SIM_DISTINCT_RATIO = 0.8
@@ -652,11 +680,27 @@ REMAINING_FLOOR = 1e-4
 def _general_wins(general: Candidate, simple: Candidate, tol: float = PARSIMONY_TOL) -> bool:
     """Does the general candidate beat the simpler one it contains on both counts: it leaves more than ``tol`` less
     held-out error joint by joint (:func:`_remaining_ratio`) **and** its delta BIC is lower by :data:`DECISIVE_BIC`
-    or more; and it does not reduce to the simpler one (:func:`_reduces_to_simpler`)? Either count alone is not
+    or more; its simulated motion, when both were simulated, is no worse (:func:`_simulates_no_worse`); and it does not
+    reduce to the simpler one (:func:`_reduces_to_simpler`)? Either torque count alone is not
     enough: a few per cent less on a joint explained to 1 % moves the ratio with no evidence behind it, and on long
     logs a misfit of the simpler law moves the BIC by tens."""
     return (not _reduces_to_simpler(general) and _remaining_ratio(simple, general) > 1 + tol and
-            general.delta_bic <= simple.delta_bic - DECISIVE_BIC)
+            general.delta_bic <= simple.delta_bic - DECISIVE_BIC and _simulates_no_worse(general, simple))
+
+
+def _simulates_no_worse(general: Candidate, simple: Candidate) -> bool:
+    """When both were simulated (:func:`_simulation_checks`): is the general candidate's simulated held-out motion
+    error no worse than the simpler one's, within the 2 % of :data:`SIM_MIN_GAIN` (paired windows)? The torque
+    evidence for the extra freedom is overruled when the motion it predicts is worse. Measured on the generalization
+    benchmark's tuning seeds: on a pendulum with a rotor inertia, elasticity (a 1.6 mrad/N m spring, about the
+    encoder's 1.5 mrad step) removed 95 % of the held-out torque error against armature's 91 % while its simulation
+    was worse (0.229 vs 0.191 of the starting model's); on 18 of the 19 elastic or backlashed drives the general
+    effect simulated 5-100 % closer than the rotor inertia (the 19th, a backlash whose fitted gap was zero,
+    simulated the same). Not "closer": on the toolkit's own elastic arm both simulate alike (0.0461) while elasticity
+    removes 99 % of the torque error and armature 63 %. True when either was not simulated."""
+    rg = (general.sim_check or {}).get("pooled_ratio")
+    rs = (simple.sim_check or {}).get("pooled_ratio")
+    return rg is None or rs is None or SIM_MIN_GAIN * rg <= rs
 
 
 def _remaining_ratio(simple: Candidate, general: Candidate) -> float:
@@ -686,7 +730,7 @@ def _n_on_joints(c: Candidate, joints) -> int:
 def _candidate(fit: FitResult, action, b, base_r, train, test, w, joints, min_reduction, t0) -> Candidate:
     e = fit.effects[0]
     k = len(fit.theta)
-    red, per, dbic, tr_red, sig_joints, max_red = _score(b, base_r, fit.residual, train, test, w, k, joints,
+    red, per, dbic, tr_red, sig_joints, max_red, dbic_data = _score(b, base_r, fit.residual, train, test, w, k, joints,
                                                          list(e.joints), min_reduction)
     accepted = bool(dbic < ACCEPT_BIC and max_red >= min_reduction)
     ints = fit.intervals()[e.name]
@@ -712,7 +756,8 @@ def _candidate(fit: FitResult, action, b, base_r, train, test, w, joints, min_re
                                    contribution_of_torque_rms=contribution), fitted=e,
                      seconds=time.perf_counter() - t0, unidentifiable=list(fit.unidentifiable),
                      kind=type(e).kind, rejected_because=rejected, null_in_interval=null_notes,
-                     per_run_reduction=per_run, outliers=fit.outliers, residual=fit.residual)
+                     per_run_reduction=per_run, outliers=fit.outliers, residual=fit.residual,
+                     delta_bic_data=dbic_data)
 
 
 MIN_CONTRIBUTION = 0.002
