@@ -43,10 +43,28 @@ command held in between), encoder quantised to 2^12..2^20 counts per turn, Gauss
 logged torque (0.2..2 % of the joint's RMS torque), PID (or PD + nominal gravity feed-forward)
 with gains from the nominal mass matrix at home (3..8 Hz bandwidth), excitation a 5-harmonic
 Fourier series, point-to-point quintic moves with pauses, or a chirp.
+
+Repeat runs of one robot (``run`` > 0 in :func:`draw_case` / :func:`generate`; "same robot, same day,
+same protocol"). Shared with run 0 of the same (robot, case, seed): the robot, the hidden effects and all
+their parameters (for saturation the joints and limits run 0's pilot chose), the logging conditions
+(physics step, sample rate, encoder counts, torque-noise fraction of the RMS torque, torque source,
+friction mode), the controller (its kind, bandwidth and gains: those of run 0's last attempt, including a
+lowered bandwidth or switched feed-forward after a rejected run-0 attempt), the excitation kind, its
+speed and per-joint amplitude bound (times 0.85^k after k rejected run-0 attempts). Redrawn from an
+independent stream ``default_rng(_seed_for(seed, robot, case) + [run])``: the excitation's realisation
+(Fourier coefficients and base frequency, point-to-point moves, chirp band, phases and signs; then scaled,
+like run 0's, until the nominal torque stays within 70 % of the limits) and the torque noise samples (with
+run 0's noise std in N m: the same sensor).
+A repeat run is simulated once with run 0's gains (no retries: if the protocol fails on it, the run is
+marked unusable); what it takes from run 0's simulation is recomputed from the seed (one extra simulation
+of run 0 per process, cached), never read from a caller's case dict. Run 0 is exactly the single-run case (the same files, bit for bit); repeat files carry
+``__r{run}`` in their names and ``answer.json`` a ``run`` field.
 """
 
 from __future__ import annotations
 
+import copy
+import functools
 import json
 import math
 import zlib
@@ -574,8 +592,36 @@ def _subset(rng, names: Sequence[str], joints: Sequence[str], k_max: int = 2) ->
     return np.array([j in chosen for j in joints], float)
 
 
-def draw_case(robot: Robot, case: str, seed: int, duration_s: float = 20.0) -> dict:
-    """Logging conditions, reference and hidden effects of one case (everything from the seed)."""
+def _within_limits(nom: NominalModel, t: np.ndarray, rate: float, dev: np.ndarray):
+    """Scale ``dev`` (in place) by 0.8 until the nominal inverse-dynamics torque of the reference stays within
+    70 % of the limits (at most 5 times); returns the reference's pose, velocity and that torque on a <= 100 Hz grid."""
+    tc = t[:: max(1, int(rate // 100))]
+    for _ in range(6):
+        qr = nom.home + dev[:: max(1, int(rate // 100))]
+        dtc = tc[1] - tc[0]
+        qd = np.gradient(qr, dtc, axis=0)
+        qdd = np.gradient(qd, dtc, axis=0)
+        tau_id = nom.inverse(qr, qd, qdd)
+        worst = float(np.max(np.max(np.abs(tau_id), axis=0) / nom.limit))
+        if worst <= 0.7:
+            break
+        dev *= 0.8
+    return qr, qd, tau_id
+
+
+def draw_case(robot: Robot, case: str, seed: int, duration_s: float = 20.0, run: int = 0) -> dict:
+    """Logging conditions, reference and hidden effects of one case (everything from the seed).
+
+    ``run`` > 0: a repeat run of run 0's robot and effect (see the module docstring for what is shared and
+    what is redrawn): run 0's case with the excitation's realisation drawn again from the stream
+    ``default_rng(_seed_for(seed, robot, case) + [run])``, which also gives the run's torque noise
+    (``case["rng"]``). What run 0's simulation decides (saturation joints and limits, the controller of its
+    last attempt) is taken over in :func:`simulate`.
+    """
+    if run < 0:
+        raise ValueError(f"run must be >= 0, got {run}")
+    if run > 0:
+        return _repeat_case(robot, case, seed, duration_s, int(run))
     rng = np.random.default_rng(_seed_for(seed, robot.name, case))
     nom = NominalModel(robot)
     nj = len(robot.joints)
@@ -602,18 +648,7 @@ def draw_case(robot: Robot, case: str, seed: int, duration_s: float = 20.0) -> d
     amp = np.minimum(_u(rng, 0.35, 0.8, nj), 0.7 * margin)
     # saturation: a faster excitation, so that inertia (not gravity alone) makes the peak commands
     dev, exc_info = excitation(exc_kind, rng, t, amp, speed=2.0 if "saturation" in parts else 1.0)
-    # keep the nominal torque within 70 % of the limits
-    tc = t[:: max(1, int(rate // 100))]
-    for _ in range(6):
-        qr = home + dev[:: max(1, int(rate // 100))]
-        dtc = tc[1] - tc[0]
-        qd = np.gradient(qr, dtc, axis=0)
-        qdd = np.gradient(qd, dtc, axis=0)
-        tau_id = nom.inverse(qr, qd, qdd)
-        worst = float(np.max(np.max(np.abs(tau_id), axis=0) / nom.limit))
-        if worst <= 0.7:
-            break
-        dev *= 0.8
+    qr, qd, tau_id = _within_limits(nom, t, rate, dev)
     gmax = np.max(np.abs(np.array([nom.gravity(x) for x in qr])), axis=0)
     scale = np.sqrt(np.mean(tau_id ** 2, axis=0))
     scale = np.maximum(scale, 1e-3 * nom.limit)
@@ -729,7 +764,23 @@ def draw_case(robot: Robot, case: str, seed: int, duration_s: float = 20.0) -> d
             (set(parts) & FRICTION_EFFECTS) else None,
             "duration_s": float(t[-1]), "n_samples": n, "torque_scale_rms_nm": scale}
     return {"robot": robot.name, "case": case, "seed": int(seed), "parts": parts, "t": t, "dev": dev,
-            "hidden": hidden, "fx": fx, "cond": cond, "rng": rng, "friction_mode": fr_mode}
+            "hidden": hidden, "fx": fx, "cond": cond, "rng": rng, "friction_mode": fr_mode, "run": 0,
+            "duration_request_s": float(duration_s), "amplitude_drawn_rad": amp}
+
+
+def _repeat_case(robot: Robot, case: str, seed: int, duration_s: float, run: int) -> dict:
+    """Run ``run`` (> 0) of a case: run 0's case (its main stream drawn through as in run 0, so the effect and
+    conditions are run 0's) with the excitation's realisation from the run's own stream."""
+    base = draw_case(robot, case, seed, duration_s)
+    rng = np.random.default_rng(_seed_for(seed, robot.name, case) + [run])
+    cond = copy.deepcopy(base["cond"])
+    exc = cond["excitation"]
+    dev, info = excitation(exc["kind"], rng, base["t"], base["amplitude_drawn_rad"], speed=exc["speed"])
+    _within_limits(NominalModel(robot), base["t"], cond["sample_rate_hz"], dev)
+    cond["excitation"] = info
+    cond["amplitude_rad"] = np.max(np.abs(dev), axis=0)
+    return {**base, "dev": dev, "cond": cond, "hidden": copy.deepcopy(base["hidden"]), "fx": copy.deepcopy(base["fx"]),
+            "rng": rng, "run": run}
 
 
 # ----------------------------------------------------------------------------- simulation
@@ -783,16 +834,18 @@ def _run(robot: Robot, case: dict, effects: dict, record: bool = False) -> dict:
     enc0 = quantize(rig.encoder_true(), cond["counts_per_turn"])
     # gains: a drive tuned on the real plant to be stable over the whole path: the smallest effective inertia
     # 1 / (M^-1)_jj on the path (rotor included) sets the bandwidth, and kp is at least 3 x the largest
-    # gravity stiffness |dG_j/dq_j| on the path (a softer loop lets a light distal link fall)
-    Meff, Kg = _path_inertia_and_stiffness(rig, rig.q + case["dev"][:: max(1, len(case["dev"]) // 60)])
-    if rig.rotor is not None:
-        Meff = Meff + np.where(rig.rotor["mask"], rig.rotor["J"], 0.0)
-    w = TWO_PI * cond["bandwidth_hz"]
-    cond["kp"] = np.maximum(Meff * w * w, 3.0 * Kg)
-    wj = np.sqrt(cond["kp"] / Meff)
-    cond["kd"] = 2.0 * cond["damping_ratio"] * Meff * wj
-    cond["ki"] = cond["kp"] * wj / cond["integral_ratio"] if cond["controller"] != "pd_gravity" else np.zeros(nj)
-    cond["derivative_cutoff_hz"] = min(5.0 * cond["bandwidth_hz"], cond["sample_rate_hz"] / 4.0)
+    # gravity stiffness |dG_j/dq_j| on the path (a softer loop lets a light distal link fall).
+    # A repeat run (run > 0) keeps run 0's gains (set in cond by _simulate_repeat)
+    if not case.get("run"):
+        Meff, Kg = _path_inertia_and_stiffness(rig, rig.q + case["dev"][:: max(1, len(case["dev"]) // 60)])
+        if rig.rotor is not None:
+            Meff = Meff + np.where(rig.rotor["mask"], rig.rotor["J"], 0.0)
+        w = TWO_PI * cond["bandwidth_hz"]
+        cond["kp"] = np.maximum(Meff * w * w, 3.0 * Kg)
+        wj = np.sqrt(cond["kp"] / Meff)
+        cond["kd"] = 2.0 * cond["damping_ratio"] * Meff * wj
+        cond["ki"] = cond["kp"] * wj / cond["integral_ratio"] if cond["controller"] != "pd_gravity" else np.zeros(nj)
+        cond["derivative_cutoff_hz"] = min(5.0 * cond["bandwidth_hz"], cond["sample_rate_hz"] / 4.0)
     gravity = None
     i0 = u0.copy()
     if cond["controller"] == "pd_gravity":   # nominal gravity at the encoder reading (knows no hidden effect)
@@ -847,8 +900,11 @@ def simulate(case: dict, record: bool = False, attempts: int = 4) -> dict:
 
     A run whose command sits at the torque limit, that reaches a joint limit or loses tracking is
     repeated with 0.8 x the loop bandwidth, 0.85 x the amplitude and nominal inverse-dynamics feed-forward
-    (at most ``attempts`` runs).
+    (at most ``attempts`` runs). A repeat run (``case["run"]`` > 0) is simulated once with run 0's saturation
+    limits and the controller of run 0's last attempt (:func:`_simulate_repeat`).
     """
+    if case.get("run"):
+        return _simulate_repeat(case, record, attempts)
     robot = ROBOTS[case["robot"]]
     hidden = case["hidden"]
     cond = case["cond"]
@@ -880,6 +936,12 @@ def simulate(case: dict, record: bool = False, attempts: int = 4) -> dict:
             break
         why.append(bad)
     cond["attempts"] = len(why) + (1 if bad is None else 0)
+    _finish(case, out, why, bad)
+    return out
+
+
+def _finish(case: dict, out: dict, why: list, bad: str | None) -> None:
+    cond, hidden = case["cond"], case["hidden"]
     cond["rejected_runs"] = why
     cond["usable"] = bad is None
     cond["amplitude_rad"] = np.max(np.abs(case["dev"]), axis=0)
@@ -887,6 +949,39 @@ def simulate(case: dict, record: bool = False, attempts: int = 4) -> dict:
         s = hidden["saturation"]
         msk = s["mask"] > 0
         s["clipped_fraction"] = np.where(msk, np.mean(np.abs(out["u"]) > s["limit_nm"], axis=0), 0.0)
+
+
+PROTOCOL_KEYS = ("bandwidth_hz", "controller", "kp", "ki", "kd", "derivative_cutoff_hz")
+"""What a repeat run takes over from run 0's last simulated attempt (besides the saturation joints and limits)."""
+
+
+@functools.lru_cache(maxsize=8)
+def _run0_protocol(robot: str, case: str, seed: int, duration_s: float, attempts: int) -> dict:
+    """Run 0's case simulated: the controller of its last attempt, that attempt's index and the saturation
+    joints and limits its pilot chose (recomputed from the seed, never taken from a caller's case dict)."""
+    c0 = draw_case(ROBOTS[robot], case, seed, duration_s)
+    sim = simulate(c0, attempts=attempts)
+    cond = c0["cond"]
+    sat = c0["hidden"].get("saturation")
+    return {"cond": {k: copy.deepcopy(cond[k]) for k in PROTOCOL_KEYS}, "attempt": cond["attempts"] - 1,
+            "attempts": cond["attempts"], "usable": cond["usable"], "noise_std": _noise_std(cond, sim)[1],
+            "saturation": None if sat is None else {"mask": sat["mask"].copy(), "limit_nm": sat["limit_nm"].copy()}}
+
+
+def _simulate_repeat(case: dict, record: bool, attempts: int) -> dict:
+    robot = ROBOTS[case["robot"]]
+    p = _run0_protocol(case["robot"], case["case"], case["seed"], case["duration_request_s"], attempts)
+    cond, hidden = case["cond"], case["hidden"]
+    cond.update(copy.deepcopy(p["cond"]))
+    case["dev"] = case["dev"] * 0.85 ** p["attempt"]
+    if p["saturation"] is not None:
+        hidden["saturation"].update(mask=p["saturation"]["mask"].copy(), limit_nm=p["saturation"]["limit_nm"].copy())
+    out = _run(robot, case, hidden, record)
+    bad = _check(robot, case, out)
+    cond["attempts"] = 1
+    cond["run0_attempts"], cond["run0_usable"] = p["attempts"], p["usable"]
+    case["noise_std_nm"] = p["noise_std"].copy()   # the same torque sensor as in run 0
+    _finish(case, out, [] if bad is None else [bad], bad)
     return out
 
 
@@ -978,8 +1073,15 @@ def answer_of(case: dict, sim: dict) -> dict:
         cond[k] = _per_joint(cond[k], js)
     return _jsonable({"format": "huminitive-generalization-answer", "generator": "eval/generalization/independent_sim.py",
                       "robot": robot.name, "mjcf": str(robot.path.relative_to(REPO)), "builtin": robot.builtin,
-                      "joints": list(js), "case": case["case"], "seed": case["seed"], "hidden": hidden,
-                      "conditions": cond, "noise_std_nm": _per_joint(sim["noise_std"], js)})
+                      "joints": list(js), "case": case["case"], "seed": case["seed"], "run": case.get("run", 0),
+                      "hidden": hidden, "conditions": cond, "noise_std_nm": _per_joint(sim["noise_std"], js)})
+
+
+def _noise_std(cond: dict, sim: dict) -> tuple[np.ndarray, np.ndarray]:
+    """The logged torque column without noise, and the noise std: the noise fraction of its RMS per joint."""
+    clean_tau = sim["u"] if cond["torque_source"] == "command" else sim["applied"]
+    rms = np.sqrt(np.mean(clean_tau ** 2, axis=0))
+    return clean_tau, cond["torque_noise_frac_of_rms"] * rms
 
 
 def write_measurement(csv_path: Path, t, joints, q, tau, sample_rate_hz, torque_source, notes) -> tuple[Path, Path]:
@@ -1000,22 +1102,25 @@ def write_measurement(csv_path: Path, t, joints, q, tau, sample_rate_hz, torque_
 
 
 def generate(robot_name: str, case_name: str, seed: int, out_dir: str | Path, duration_s: float = 20.0,
-             record: bool = False) -> dict:
-    """Draw, simulate and write one case; returns paths, answer (and the raw simulation if ``record``)."""
+             record: bool = False, run: int = 0) -> dict:
+    """Draw, simulate and write one case; returns paths, answer (and the raw simulation if ``record``).
+
+    ``run`` > 0: a repeat run of the same robot and hidden effect (see :func:`draw_case`); its files are
+    ``<stem>__r{run}.*``."""
     robot = ROBOTS[robot_name]
-    case = draw_case(robot, case_name, seed, duration_s)
+    case = draw_case(robot, case_name, seed, duration_s, run=run)
     sim = simulate(case, record=record)
     cond = case["cond"]
     src = cond["torque_source"]
-    clean_tau = sim["u"] if src == "command" else sim["applied"]
-    rms = np.sqrt(np.mean(clean_tau ** 2, axis=0))
-    std = cond["torque_noise_frac_of_rms"] * rms
+    clean_tau, std = _noise_std(cond, sim)
+    if case.get("run"):
+        std = case["noise_std_nm"]
     rng = case["rng"]
     tau = clean_tau + rng.normal(size=clean_tau.shape) * std
     sim["noise_std"] = std
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    stem = f"{robot_name}__{case_name.replace('+', '_and_')}__s{seed}"
+    stem = f"{robot_name}__{case_name.replace('+', '_and_')}__s{seed}" + (f"__r{run}" if run else "")
     notes = (f"generalization benchmark data from eval/generalization/independent_sim.py (independent of "
              f"huminitive_env.identify); robot {robot_name}; torque column = {src} torque; the hidden truth is kept "
              "in a separate file")
