@@ -125,6 +125,7 @@ def test_a_general_transmission_whose_simulated_motion_is_worse_does_not_beat_th
         c.sim_check = {"pooled_ratio": sim_ratio}
         if effect == "elasticity":  # a compliance clearly above zero: it does not reduce to armature
             c.intervals = {"compliance_rad_per_nm": {"a": (0.0012, 0.0021)}}
+            c.kind = "transmission"
         return c
 
     worse = _rank([cand("elasticity", -395.0, 0.22, 0.229, 2), cand("armature", -331.0, 0.30, 0.191, 1)])
@@ -177,3 +178,30 @@ def test_the_ladder_keeps_a_step_by_the_simulated_measure_diagnose_accepts_it_by
     worse = _step("+saturation", _sim([[1.5]] * 15 + [[150.0], [75.0]]), tau_rmse=0.9)
     ok, reasons, _ = step_verdict(s0, worse, s0, floors)
     assert not ok and any("simulated motion error does not fall" in r for r in reasons)
+
+
+def test_friction_is_refuted_only_by_a_clearly_worse_simulation_and_an_actuator_must_improve_it(monkeypatch):
+    """The simulation gate per kind: a friction law is rejected when the simulated held-out motion is clearly worse
+    with it (above 1 / SIM_DISTINCT_RATIO of the starting model's error: the stiction catch-all on quantisation
+    chatter, 2.3x on the benchmark), kept when only somewhat worse (a true Coulomb friction with a rotor inertia
+    also missing, 1.16x); an actuator effect must improve it (below SIM_MIN_GAIN)."""
+    import importlib
+    from types import SimpleNamespace
+
+    D = importlib.import_module("huminitive_env.identify.diagnose")  # (the package exports a function of that name)
+
+    ratios = {"base": 1.0, "coulomb": 1.16, "stribeck": 2.3, "lag": 1.16, "delay": 0.5}
+    monkeypatch.setattr(D, "simulation_error", lambda model, b, test, w: _sim([[ratios[model]]] * 12))
+    monkeypatch.setattr(D, "noise_floors", lambda b, test: (np.zeros(1), np.zeros(1)))
+    monkeypatch.setattr(D, "_candidate_model", lambda model, c: c.effect)
+    kinds = {"coulomb": "friction", "stribeck": "friction", "lag": "actuator", "delay": "actuator"}
+    cands = []
+    for name, kind in kinds.items():
+        c = _cand(name, -100.0, np.zeros((10, 1)))
+        c.kind, c.fitted = kind, object()
+        cands.append(c)
+    D._simulation_checks(cands, "base", SimpleNamespace(ctx=SimpleNamespace(joints=["a"])), np.ones(10, bool), 0.25)
+    got = {c.effect: c.accepted for c in cands}
+    assert got == {"coulomb": True, "stribeck": False, "lag": False, "delay": True}
+    assert cands[1].sim_check["refuted"] and "clearly worse" in cands[1].rejected_because[0]
+    assert cands[0].sim_check["refuted"] is False

@@ -47,8 +47,8 @@ from huminitive_env.identify.grasp_rig import contact_phases
 from huminitive_env.identify.io import Measurement
 from huminitive_env.identify.model import Model
 from huminitive_env.identify.residual import BLOCK_S, TRIM_S, Bundle, require_split
-from huminitive_env.identify.validation import SIM_CHECKED_KINDS, SIM_WINDOW_S, direction_asymmetry, drift, \
-    noise_floors, null_in_interval, significant_rises, simulation_error, window_ratio
+from huminitive_env.identify.validation import SIM_CHECKED_KINDS, SIM_REFUTED_KINDS, SIM_WINDOW_S, \
+    direction_asymmetry, drift, noise_floors, null_in_interval, significant_rises, simulation_error, window_ratio
 
 __all__ = ["Candidate", "Diagnosis", "diagnose", "DEFAULT_CANDIDATES", "ACCEPT_BIC", "MIN_REDUCTION"]
 
@@ -447,8 +447,11 @@ def _simulation_checks(results: list[Candidate], model: Model, b: Bundle, test: 
     error (open-loop multiple shooting on the held-out blocks, joint positions): it cannot be gamed by changing the
     reference signal. No joint may rise significantly (:func:`validation.significant_rises`: beyond 2 % plus its
     position noise floor and 2 standard errors of the paired per-window change); the pooled error (each joint divided
-    by the starting model's) must fall by at least 2 %."""
-    todo = [c for c in results if c.accepted and c.kind in SIM_CHECKED_KINDS and c.fitted is not None]
+    by the starting model's) must fall by at least 2 %. Accepted friction laws (:data:`validation.SIM_REFUTED_KINDS`)
+    are rejected when the pooled error clearly rises with them: the starting model's below
+    :data:`SIM_DISTINCT_RATIO` of theirs."""
+    todo = [c for c in results if c.accepted and c.kind in SIM_CHECKED_KINDS + SIM_REFUTED_KINDS
+            and c.fitted is not None]
     if not todo:
         return None
     try:
@@ -473,7 +476,15 @@ def _simulation_checks(results: list[Candidate], model: Model, b: Bundle, test: 
         c.sim_check = {"window_s": window_s, "windows": new.windows, "without": base.as_dict()["rmse"],
                        "with": new.as_dict()["rmse"], "pooled_ratio": ratio if np.isfinite(ratio) else None,
                        "joints_rising": rises, "improved": bool(ratio < SIM_MIN_GAIN and not rises)}
-        if not c.sim_check["improved"]:
+        if c.kind in SIM_REFUTED_KINDS:
+            c.sim_check["refuted"] = not bool(ratio * SIM_DISTINCT_RATIO <= 1.0)  # (NaN / inf: refuted)
+            if c.sim_check["refuted"]:
+                c.accepted = False
+                c.rejected_because.append(
+                    f"the simulated held-out joint motion is clearly worse with it (pooled error ratio {ratio:.3g}, "
+                    f"above 1/{SIM_DISTINCT_RATIO:g}): the torque it explains is not friction the joints feel"
+                    if np.isfinite(ratio) else "its simulation diverges")
+        elif not c.sim_check["improved"]:
             c.accepted = False
             why = (f"the simulated held-out joint motion does not improve (pooled error ratio "
                    f"{ratio:.3g}" if np.isfinite(ratio) else "its simulation diverges")
@@ -697,7 +708,9 @@ def _simulates_no_worse(general: Candidate, simple: Candidate) -> bool:
     was worse (0.229 vs 0.191 of the starting model's); on 18 of the 19 elastic or backlashed drives the general
     effect simulated 5-100 % closer than the rotor inertia (the 19th, a backlash whose fitted gap was zero,
     simulated the same). Not "closer": on the toolkit's own elastic arm both simulate alike (0.0461) while elasticity
-    removes 99 % of the torque error and armature 63 %. True when either was not simulated."""
+    removes 99 % of the torque error and armature 63 %. True when either was not simulated, and for friction laws."""
+    if general.kind != "transmission":  # friction laws: their simulated errors scatter by tens of per cent (a true
+        return True                     # Stribeck law on ypp3 simulated 0.42 of the starting model's, Coulomb 0.32)
     rg = (general.sim_check or {}).get("pooled_ratio")
     rs = (simple.sim_check or {}).get("pooled_ratio")
     return rg is None or rs is None or SIM_MIN_GAIN * rg <= rs
