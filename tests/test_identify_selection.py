@@ -180,28 +180,49 @@ def test_the_ladder_keeps_a_step_by_the_simulated_measure_diagnose_accepts_it_by
     assert not ok and any("simulated motion error does not fall" in r for r in reasons)
 
 
-def test_friction_is_refuted_only_by_a_clearly_worse_simulation_and_an_actuator_must_improve_it(monkeypatch):
+def test_simulation_gates_per_kind_friction_refuted_actuators_must_improve_rotor_inertia_for_reference(monkeypatch):
     """The simulation gate per kind: a friction law is rejected when the simulated held-out motion is clearly worse
-    with it (above 1 / SIM_DISTINCT_RATIO of the starting model's error: the stiction catch-all on quantisation
-    chatter, 2.3x on the benchmark), kept when only somewhat worse (a true Coulomb friction with a rotor inertia
-    also missing, 1.16x); an actuator effect must improve it (below SIM_MIN_GAIN)."""
+    with it (pooled mean-squared-error ratio above SIM_REFUTE_RATIO: the stiction catch-all on quantisation chatter,
+    2.3 on the benchmark; a diverging simulation), kept when only somewhat worse (true Coulomb friction with a rotor
+    inertia also missing, 1.16); an actuator effect must improve it (below SIM_MIN_GAIN). The rotor inertia an
+    accepted transmission contains is simulated for reference only: kept whatever its ratio, and not used to tell
+    candidates apart."""
     import importlib
     from types import SimpleNamespace
 
     D = importlib.import_module("huminitive_env.identify.diagnose")  # (the package exports a function of that name)
-
-    ratios = {"base": 1.0, "coulomb": 1.16, "stribeck": 2.3, "lag": 1.16, "delay": 0.5}
+    lo, hi = 0.99 * D.SIM_REFUTE_RATIO, 1.01 * D.SIM_REFUTE_RATIO
+    ratios = {"base": 1.0, "coulomb": 1.16, "stribeck": 2.3, "load_friction": lo, "viscous": hi,
+              "contact_friction": np.inf, "lag": 1.16, "delay": 0.5, "elasticity": 0.3, "armature": 1.4}
     monkeypatch.setattr(D, "simulation_error", lambda model, b, test, w: _sim([[ratios[model]]] * 12))
     monkeypatch.setattr(D, "noise_floors", lambda b, test: (np.zeros(1), np.zeros(1)))
     monkeypatch.setattr(D, "_candidate_model", lambda model, c: c.effect)
-    kinds = {"coulomb": "friction", "stribeck": "friction", "lag": "actuator", "delay": "actuator"}
-    cands = []
+    kinds = {"coulomb": "friction", "stribeck": "friction", "load_friction": "friction", "viscous": "friction",
+             "contact_friction": "friction", "lag": "actuator", "delay": "actuator", "elasticity": "transmission",
+             "armature": "body"}
+    cands = {}
     for name, kind in kinds.items():
         c = _cand(name, -100.0, np.zeros((10, 1)))
         c.kind, c.fitted = kind, object()
-        cands.append(c)
-    D._simulation_checks(cands, "base", SimpleNamespace(ctx=SimpleNamespace(joints=["a"])), np.ones(10, bool), 0.25)
-    got = {c.effect: c.accepted for c in cands}
-    assert got == {"coulomb": True, "stribeck": False, "lag": False, "delay": True}
-    assert cands[1].sim_check["refuted"] and "clearly worse" in cands[1].rejected_because[0]
-    assert cands[0].sim_check["refuted"] is False
+        cands[name] = c
+    D._simulation_checks(list(cands.values()), "base", SimpleNamespace(ctx=SimpleNamespace(joints=["a"])),
+                         np.ones(10, bool), 0.25)
+    got = {n: c.accepted for n, c in cands.items()}
+    assert got == {"coulomb": True, "stribeck": False, "load_friction": True, "viscous": False,
+                   "contact_friction": False, "lag": False, "delay": True, "elasticity": True, "armature": True}
+    assert cands["stribeck"].sim_check["refuted"] and "clearly worse" in cands["stribeck"].rejected_because[0]
+    assert cands["contact_friction"].rejected_because == ["its simulation diverges"]
+    assert cands["coulomb"].sim_check["refuted"] is False and cands["coulomb"].sim_check["gate"] == "refute"
+    assert cands["lag"].sim_check["gate"] == "improve" and not cands["lag"].sim_check["improved"]
+    ref = cands["armature"].sim_check
+    assert ref["gate"] == "reference" and ref["pooled_ratio"] == pytest.approx(1.4) and "improved" in ref
+    # a reference or friction simulation does not make two candidates distinct; two gated ones can
+    assert not D._sim_distinct(cands["armature"], cands["elasticity"])
+    assert not D._sim_distinct(cands["coulomb"], cands["load_friction"])
+    assert D._sim_distinct(cands["delay"], cands["elasticity"])
+    # no transmission accepted: the rotor inertia is not simulated
+    arm = _cand("armature", -100.0, np.zeros((10, 1)))
+    arm.kind, arm.fitted = "body", object()
+    D._simulation_checks([arm, cands["delay"]], "base", SimpleNamespace(ctx=SimpleNamespace(joints=["a"])),
+                         np.ones(10, bool), 0.25)
+    assert arm.sim_check is None

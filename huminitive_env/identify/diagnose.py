@@ -20,7 +20,8 @@ A candidate is *accepted* when ``delta_bic < -10`` (strong evidence), it removes
 parameter's 95 % interval excludes its no-effect value (``Param.null``), and -- for actuator,
 sensor, transmission and user effects, which change what the residual compares with -- it also
 lowers the simulation-based held-out error (open-loop multiple shooting from the measured state,
-:mod:`huminitive_env.identify.validation`). On measured torque (sidecar ``torque_source``) the
+:mod:`huminitive_env.identify.validation`); a friction law is rejected when that error clearly rises
+with it (the stiction bound can absorb any small residual at rest). On measured torque (sidecar ``torque_source``) the
 actuator effects are not candidates. The best accepted candidate is refitted on five consecutive
 windows of the log; parameters that move beyond their intervals give the verdict
 ``parameters_drift`` (a time-varying effect no stationary library effect describes). Otherwise the
@@ -61,6 +62,11 @@ ACCEPT_BIC = -10.0
 MIN_REDUCTION = 0.25
 PARSIMONY_TOL = 0.05
 SIM_MIN_GAIN = 0.98
+SIM_REFUTE_RATIO = 1.25
+"""A friction law is refuted when the pooled ratio of simulated held-out mean squared errors with / without it exceeds
+this (the starting model's error below 0.8 of the law's). Tuning seeds of the generalization benchmark: two catch-all
+laws on clean data 2.3 and 249; true friction laws alone 0.0003-0.89; true Coulomb friction with a rotor inertia also
+missing 1.16."""
 """The simulation check passes when the pooled held-out motion error (squared, each window and joint divided by the
 starting model's, :func:`validation.window_ratio`) falls below 0.98 of the starting model's, and no joint rises by more
 than its position noise floor."""
@@ -94,7 +100,9 @@ class Candidate:
     per_run_reduction: dict = field(default_factory=dict)
     """With several runs: the held-out error reduction on each held-out whole run (must be positive on each)."""
     sim_check: dict | None = None
-    """Simulation-based held-out error without / with the candidate (actuator, sensor, transmission, user effects)."""
+    """Simulation-based held-out error without / with the candidate (actuator, sensor, transmission, user effects:
+    ``gate`` "improve"; friction laws: "refute"; a rotor inertia inside an accepted transmission: "reference", not a
+    gate)."""
     equivalent: list = field(default_factory=list)
     """Accepted candidates that predict the held-out torque the same (this data cannot tell them apart)."""
     delta_bic_data: float | None = None
@@ -182,7 +190,8 @@ class Diagnosis:
                                  else "whole runs: every third run held out (the last of two)"),
                        "accept": (f"delta_bic < {ACCEPT_BIC} and >= {MIN_REDUCTION:.0%} held-out reduction on a joint; "
                                   "an interval excluding the no-effect value; actuator, sensor, transmission and "
-                                  "user effects must also lower the simulated held-out joint motion error")},
+                                  "user effects must also lower the simulated held-out joint motion error, friction "
+                                  "laws must not clearly raise it")},
         }
 
 
@@ -238,7 +247,7 @@ def diagnose(meas: Measurement, model: Model | None = None, *, candidates: Seque
     :func:`~huminitive_env.identify.fitting.robust_loss`; ``"soft_l1"``, ``"huber"`` always, ``"linear"`` never.
 
     ``sim_check``: window length [s] of the simulation-based check of actuator, sensor,
-    transmission and user effects (``None`` switches it off); ``drift_check``: refit the best
+    transmission, user and friction effects (``None`` switches it off); ``drift_check``: refit the best
     accepted candidate on five consecutive windows and report parameters that drift.
     """
     with single_blas_thread():
@@ -448,63 +457,68 @@ def _simulation_checks(results: list[Candidate], model: Model, b: Bundle, test: 
     reference signal. No joint may rise significantly (:func:`validation.significant_rises`: beyond 2 % plus its
     position noise floor and 2 standard errors of the paired per-window change); the pooled error (each joint divided
     by the starting model's) must fall by at least 2 %. Accepted friction laws (:data:`validation.SIM_REFUTED_KINDS`)
-    are rejected when the pooled error clearly rises with them: the starting model's below
-    :data:`SIM_DISTINCT_RATIO` of theirs."""
+    are rejected when the pooled error clearly rises with them (above :data:`SIM_REFUTE_RATIO`); one that cannot be
+    simulated is kept (the torque evidence stands). The rotor inertia an accepted transmission contains is simulated
+    for reference (:func:`_simulates_no_worse`)."""
     todo = [c for c in results if c.accepted and c.kind in SIM_CHECKED_KINDS + SIM_REFUTED_KINDS
             and c.fitted is not None]
     if not todo:
         return None
+    gated = [c for c in todo if c.kind in SIM_CHECKED_KINDS]
     try:
         base = simulation_error(model, b, test, window_s)
     except ValueError as exc:  # the starting model cannot be simulated (e.g. a negative payload mass)
-        for c in todo:
+        for c in gated:
             c.accepted = False
             c.rejected_because.append(f"the simulation-based check cannot run: the starting model cannot be "
                                       f"simulated ({exc})")
         return None
     _, floor_q = noise_floors(b, test)
-    for c in todo:
+
+    def record(c: Candidate, gate: str) -> dict | None:
         try:
             new = simulation_error(_candidate_model(model, c), b, test, window_s)
         except ValueError as exc:
-            c.accepted = False
-            c.rejected_because.append(f"its model cannot be simulated: {exc}")
-            continue
+            if gate == "improve":
+                c.accepted = False
+                c.rejected_because.append(f"its model cannot be simulated: {exc}")
+            return None
         ratio = window_ratio(base, new)
         rises = ([b.ctx.joints[i] for i in significant_rises(base.per_window, new.per_window, floor_q)]
                  if new.per_window is not None and base.per_window is not None else list(b.ctx.joints))
         c.sim_check = {"window_s": window_s, "windows": new.windows, "without": base.as_dict()["rmse"],
                        "with": new.as_dict()["rmse"], "pooled_ratio": ratio if np.isfinite(ratio) else None,
-                       "joints_rising": rises, "improved": bool(ratio < SIM_MIN_GAIN and not rises)}
-        if c.kind in SIM_REFUTED_KINDS:
-            c.sim_check["refuted"] = not bool(ratio * SIM_DISTINCT_RATIO <= 1.0)  # (NaN / inf: refuted)
-            if c.sim_check["refuted"]:
+                       "joints_rising": rises, "improved": bool(ratio < SIM_MIN_GAIN and not rises), "gate": gate}
+        return c.sim_check
+
+    for c in todo:
+        refute = c.kind in SIM_REFUTED_KINDS
+        rec = record(c, "refute" if refute else "improve")
+        if rec is None:
+            continue
+        ratio = rec["pooled_ratio"]
+        if refute:
+            rec["refuted"] = ratio is None or ratio > SIM_REFUTE_RATIO
+            if rec["refuted"]:
                 c.accepted = False
                 c.rejected_because.append(
-                    f"the simulated held-out joint motion is clearly worse with it (pooled error ratio {ratio:.3g}, "
-                    f"above 1/{SIM_DISTINCT_RATIO:g}): the torque it explains is not friction the joints feel"
-                    if np.isfinite(ratio) else "its simulation diverges")
-        elif not c.sim_check["improved"]:
+                    "its simulation diverges" if ratio is None else
+                    f"the simulated held-out joint motion is clearly worse with it (pooled ratio of mean squared "
+                    f"errors {ratio:.3g}, above {SIM_REFUTE_RATIO:g}): the torque it explains is not friction the "
+                    "joints move with")
+        elif not rec["improved"]:
             c.accepted = False
             why = (f"the simulated held-out joint motion does not improve (pooled error ratio "
-                   f"{ratio:.3g}" if np.isfinite(ratio) else "its simulation diverges")
-            if rises:
-                why += f"; worse on {', '.join(rises)}"
-            c.rejected_because.append(why + ("" if not np.isfinite(ratio) else ")"))
-    # the simpler effect an accepted general one contains (a rotor inertia inside a compliant transmission or one
-    # with a gap) is simulated too, for reference only (it is not an actuator effect and is not gated): the general
-    # effect must not simulate the motion worse than its special case does (_general_wins)
-    simpler = {_nesting(c)[0] for c in todo if c.accepted and _nesting(c)}
+                   f"{ratio:.3g}" if ratio is not None else "its simulation diverges")
+            if rec["joints_rising"]:
+                why += f"; worse on {', '.join(rec['joints_rising'])}"
+            c.rejected_because.append(why + ("" if ratio is None else ")"))
+    # the rotor inertia an accepted transmission contains is simulated too, for reference only (it is not an actuator
+    # effect and is not gated): the transmission must not simulate the motion worse than it (_general_wins)
+    simpler = {_nesting(c)[0] for c in todo if c.accepted and c.kind == "transmission" and _nesting(c)}
     for c in results:
         if c.accepted and c.sim_check is None and c.effect in simpler and c.fitted is not None:
-            try:
-                new = simulation_error(_candidate_model(model, c), b, test, window_s)
-            except ValueError:
-                continue
-            ratio = window_ratio(base, new)
-            c.sim_check = {"window_s": window_s, "windows": new.windows, "without": base.as_dict()["rmse"],
-                           "with": new.as_dict()["rmse"], "pooled_ratio": ratio if np.isfinite(ratio) else None,
-                           "reference_only": True}
+            record(c, "reference")
     return base
 
 
@@ -518,19 +532,24 @@ def _candidate_model(model: Model, c: Candidate) -> Model:
 def _rank(results: list[Candidate], tol: float = PARSIMONY_TOL) -> list[Candidate]:
     """Sort by delta BIC; then a simpler candidate moves ahead of a better-scored one that contains it
     (:data:`NESTED`: Stribeck and load-dependent friction contain Coulomb, elasticity and backlash a rotor
-    inertia) unless the general one wins on both counts (:func:`_general_wins`: more than ``tol`` less held-out
-    error joint by joint, and a decisive delta BIC): a general effect must not win on data the simpler one explains. Effects that are neighbours but
+    inertia) unless the general one wins on every count (:func:`_general_wins`: more than ``tol`` less held-out
+    error joint by joint, a decisive delta BIC, a simulated motion no worse): a general effect must not win on data
+    the simpler one explains. The rule acts among accepted candidates. Effects that are neighbours but
     not nested (a lag and a delay, a payload and a link mass) are ranked by delta BIC alone, whose
     ``k ln n`` term already charges their parameters."""
     out = sorted(results, key=lambda c: c.delta_bic)
+    slots = [i for i, c in enumerate(out) if c.accepted]  # the rule acts among accepted candidates: a rejected one
+    acc = [out[i] for i in slots]                           # ranked between them must not shield a general one
     changed = True
     while changed:
         changed = False
-        for i in range(len(out) - 1):
-            a, b = out[i], out[i + 1]
-            if _nests(a, b) and b.accepted and not _general_wins(a, b, tol):
-                out[i], out[i + 1] = b, a
+        for i in range(len(acc) - 1):
+            a, b = acc[i], acc[i + 1]
+            if _nests(a, b) and not _general_wins(a, b, tol):
+                acc[i], acc[i + 1] = b, a
                 changed = True
+    for i, c in zip(slots, acc):
+        out[i] = c
     return out
 
 
@@ -564,8 +583,7 @@ def _arbitrate_neighbours(results: list[Candidate]) -> list[Candidate]:
                 continue
             close = (other.heldout_error_reduction >= top.heldout_error_reduction or
                      other.delta_bic <= top.delta_bic * (1 - NEIGHBOUR_BIC_TOL))
-            r_top = (top.sim_check or {}).get("pooled_ratio")
-            r_oth = (other.sim_check or {}).get("pooled_ratio")
+            r_top, r_oth = _sim_ratio(top), _sim_ratio(other)
             # only a clear difference in the simulated motion overrides the torque evidence: the open-loop windows
             # start from filtered, quantised states, and their error moves by tens of per cent with the start noise
             if close and r_top is not None and r_oth is not None and r_oth < SIM_DISTINCT_RATIO * r_top:
@@ -643,14 +661,23 @@ def _data_term(c: Candidate) -> float:
     return c.delta_bic if c.delta_bic_data is None else c.delta_bic_data
 
 
+def _sim_ratio(c: Candidate, gated_only: bool = False) -> float | None:
+    """The candidate's simulated held-out error ratio (:func:`validation.window_ratio`), or None. ``gated_only``: only
+    that of an effect the simulation must see improve (a friction law's ratio scatters by tens of per cent between
+    laws that leave the same torque, and a reference simulation gates nothing)."""
+    sc = c.sim_check or {}
+    if gated_only and sc.get("gate", "improve") != "improve":
+        return None
+    return sc.get("pooled_ratio")
+
+
 SIM_DISTINCT_RATIO = 0.8
 """Two candidates with the same held-out torque are still told apart by the simulated held-out motion when one's
 pooled error ratio is below 0.8 of the other's (a lag attenuates fast commands, a delay does not)."""
 
 
 def _sim_distinct(a: Candidate, b: Candidate) -> bool:
-    ra = (a.sim_check or {}).get("pooled_ratio")
-    rb = (b.sim_check or {}).get("pooled_ratio")
+    ra, rb = _sim_ratio(a, gated_only=True), _sim_ratio(b, gated_only=True)
     if ra is None or rb is None:
         return False
     return min(ra, rb) < SIM_DISTINCT_RATIO * max(ra, rb)
@@ -689,7 +716,7 @@ REMAINING_FLOOR = 1e-4
 
 
 def _general_wins(general: Candidate, simple: Candidate, tol: float = PARSIMONY_TOL) -> bool:
-    """Does the general candidate beat the simpler one it contains on both counts: it leaves more than ``tol`` less
+    """Does the general candidate beat the simpler one it contains on every count: it leaves more than ``tol`` less
     held-out error joint by joint (:func:`_remaining_ratio`) **and** its delta BIC is lower by :data:`DECISIVE_BIC`
     or more; its simulated motion, when both were simulated, is no worse (:func:`_simulates_no_worse`); and it does not
     reduce to the simpler one (:func:`_reduces_to_simpler`)? Either torque count alone is not
@@ -708,11 +735,11 @@ def _simulates_no_worse(general: Candidate, simple: Candidate) -> bool:
     was worse (0.229 vs 0.191 of the starting model's); on 18 of the 19 elastic or backlashed drives the general
     effect simulated 5-100 % closer than the rotor inertia (the 19th, a backlash whose fitted gap was zero,
     simulated the same). Not "closer": on the toolkit's own elastic arm both simulate alike (0.0461) while elasticity
-    removes 99 % of the torque error and armature 63 %. True when either was not simulated, and for friction laws."""
+    removes 99 % of the torque error and armature 63 %. True when either was not simulated, and when the general
+    candidate is not a transmission."""
     if general.kind != "transmission":  # friction laws: their simulated errors scatter by tens of per cent (a true
-        return True                     # Stribeck law on ypp3 simulated 0.42 of the starting model's, Coulomb 0.32)
-    rg = (general.sim_check or {}).get("pooled_ratio")
-    rs = (simple.sim_check or {}).get("pooled_ratio")
+        return True                     # Stribeck law on the 3-DOF benchmark arm: 0.42 of no friction's, Coulomb 0.32)
+    rg, rs = _sim_ratio(general), _sim_ratio(simple)
     return rg is None or rs is None or SIM_MIN_GAIN * rg <= rs
 
 

@@ -41,14 +41,14 @@ SIM_WINDOW_S = 0.25
 SIM_CHECKED_KINDS = ("actuator", "sensor", "transmission", "user")
 """Effect kinds that must also lower the simulation-based held-out error to be accepted."""
 SIM_REFUTED_KINDS = ("friction",)
-"""Effect kinds rejected when the simulation-based held-out error clearly rises with them (the starting model's below
-``diagnose.SIM_DISTINCT_RATIO`` of theirs): in the residual a joint at rest takes any friction torque up to the law's
-bound (stiction), so a law whose moving part can vanish (a Stribeck peak with a fast decay) explains every small
-residual at rest and at creeping speed. On clean benchmark data logged at 1 kHz with a 2^12-2^13-count encoder, the
-PID's quantisation chatter at rest and the staircase at low speed gave Stribeck friction delta BIC -588 and Coulomb
--140; simulated, those models moved the held-out joints 2.3 and 249 times further from the log than no friction,
-while every true Coulomb or Stribeck friction of the tuning seeds simulated closer (0.0003-0.89 of the starting
-model's error). Not "must improve", as for actuators: with a rotor inertia also missing, true Coulomb friction
+"""Effect kinds rejected when the simulation-based held-out error clearly rises with them
+(``diagnose.SIM_REFUTE_RATIO``): in the residual a joint at rest takes any friction torque up to the law's bound
+(stiction), so a law whose moving part can vanish (a Stribeck peak with a fast decay) explains every small residual
+at rest and at creeping speed. On clean benchmark data logged at 1 kHz with a 2^12-2^13-count encoder (tuning seeds),
+the PID's quantisation chatter at rest and the staircase at low speed gave Stribeck friction delta BIC -588 and
+Coulomb -140; simulated, their held-out mean squared errors were 2.3 and 249 times those of no friction, while on the
+single-effect Coulomb and Stribeck cases of tuning seeds 0-1 the true law simulated closer (0.0003-0.89). Not "must
+improve", as for actuators: on a tuning case with a rotor inertia hidden as well, the true Coulomb law alone
 simulated 1.16 times worse than none (the missing inertia dominates the open-loop windows)."""
 SATURATION_ACTIVE_FRACTION = 0.01
 """A saturation limit counts as an effect only if at least 1 % of the commands exceed it."""
