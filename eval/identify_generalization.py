@@ -260,12 +260,11 @@ def run_group(robot: str, case: str, seed: int, out_dir: str, duration: float, l
         rec["run"] = k
         runs.append(rec)
     use = [r for r in runs if _usable(r)]
-    group = {"robot": robot, "case": case, "seed": seed, "class": runs[0]["class"], "parts": runs[0]["parts"],
-             "repeat": repeat, "runs": runs, "joined": None}
+    ident = {"robot": robot, "case": case, "seed": seed, "class": runs[0]["class"], "parts": runs[0]["parts"]}
+    group = {**ident, "repeat": repeat, "runs": runs, "joined": None}
     if len(use) < 2:
         return group
-    j: dict = {"robot": robot, "case": case, "seed": seed, "class": runs[0]["class"], "parts": runs[0]["parts"],
-               "runs_joined": [r["run"] for r in use], "hidden": use[0]["hidden"], "usable": True,
+    j: dict = {**ident, "runs_joined": [r["run"] for r in use], "hidden": use[0]["hidden"], "usable": True,
                "conditions": {"rejected_runs": []}}
     r = S.ROBOTS[robot]
     t1 = time.perf_counter()

@@ -200,11 +200,12 @@ def test_simulation_gates_per_kind_friction_refuted_actuators_must_improve_rotor
     kinds = {"coulomb": "friction", "stribeck": "friction", "load_friction": "friction", "viscous": "friction",
              "contact_friction": "friction", "lag": "actuator", "delay": "actuator", "elasticity": "transmission",
              "armature": "body"}
-    cands = {}
-    for name, kind in kinds.items():
+    def simulable(name, kind):
         c = _cand(name, -100.0, np.zeros((10, 1)))
         c.kind, c.fitted = kind, object()
-        cands[name] = c
+        return c
+
+    cands = {name: simulable(name, kind) for name, kind in kinds.items()}
     D._simulation_checks(list(cands.values()), "base", SimpleNamespace(ctx=SimpleNamespace(joints=["a"])),
                          np.ones(10, bool), 0.25)
     got = {n: c.accepted for n, c in cands.items()}
@@ -221,8 +222,7 @@ def test_simulation_gates_per_kind_friction_refuted_actuators_must_improve_rotor
     assert not D._sim_distinct(cands["coulomb"], cands["load_friction"])
     assert D._sim_distinct(cands["delay"], cands["elasticity"])
     # no transmission accepted: the rotor inertia is not simulated
-    arm = _cand("armature", -100.0, np.zeros((10, 1)))
-    arm.kind, arm.fitted = "body", object()
+    arm = simulable("armature", "body")
     D._simulation_checks([arm, cands["delay"]], "base", SimpleNamespace(ctx=SimpleNamespace(joints=["a"])),
                          np.ones(10, bool), 0.25)
     assert arm.sim_check is None

@@ -62,14 +62,14 @@ ACCEPT_BIC = -10.0
 MIN_REDUCTION = 0.25
 PARSIMONY_TOL = 0.05
 SIM_MIN_GAIN = 0.98
+"""The simulation check passes when the pooled held-out motion error (squared, each window and joint divided by the
+starting model's, :func:`validation.window_ratio`) falls below 0.98 of the starting model's, and no joint rises by more
+than its position noise floor."""
 SIM_REFUTE_RATIO = 1.25
 """A friction law is refuted when the pooled ratio of simulated held-out mean squared errors with / without it exceeds
 this (the starting model's error below 0.8 of the law's). Tuning seeds of the generalization benchmark: two catch-all
 laws on clean data 2.3 and 249; true friction laws alone 0.0003-0.89; true Coulomb friction with a rotor inertia also
 missing 1.16."""
-"""The simulation check passes when the pooled held-out motion error (squared, each window and joint divided by the
-starting model's, :func:`validation.window_ratio`) falls below 0.98 of the starting model's, and no joint rises by more
-than its position noise floor."""
 
 
 @dataclass
@@ -770,8 +770,8 @@ def _n_on_joints(c: Candidate, joints) -> int:
 def _candidate(fit: FitResult, action, b, base_r, train, test, w, joints, min_reduction, t0) -> Candidate:
     e = fit.effects[0]
     k = len(fit.theta)
-    red, per, dbic, tr_red, sig_joints, max_red, dbic_data = _score(b, base_r, fit.residual, train, test, w, k, joints,
-                                                         list(e.joints), min_reduction)
+    red, per, dbic, tr_red, sig_joints, max_red, dbic_data = _score(b, base_r, fit.residual, train, test, w, k,
+                                                                    joints, list(e.joints), min_reduction)
     accepted = bool(dbic < ACCEPT_BIC and max_red >= min_reduction)
     ints = fit.intervals()[e.name]
     all_null, null_notes = null_in_interval(e, ints, b.ctx, b.u_raw, sig_joints or None)
