@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 from huminitive_env.identify import Model
-from huminitive_env.identify.diagnose import DECISIVE_BIC, SIM_MIN_GAIN, Candidate, _order_equivalents
+from huminitive_env.identify.diagnose import (DECISIVE_BIC, SIM_MIN_GAIN, Candidate, _arbitrate_neighbours,
+                                              _order_equivalents)
 from huminitive_env.identify.effects import get_effect
 from huminitive_env.identify.validation import SimError, window_ratio
 
@@ -226,3 +227,34 @@ def test_simulation_gates_per_kind_friction_refuted_actuators_must_improve_rotor
     D._simulation_checks([arm, cands["delay"]], "base", SimpleNamespace(ctx=SimpleNamespace(joints=["a"])),
                          np.ones(10, bool), 0.25)
     assert arm.sim_check is None
+
+
+def test_the_simulation_neither_ranks_nor_separates_a_lag_and_a_delay():
+    """SIM_BLIND: a lag whose simulated windows look far better (0.3 vs 0.5 of the starting model's) neither moves ahead
+    of a delay with better torque evidence nor stops the two being equivalent; between a transmission with a gap and
+    an elastic one the same simulation difference still decides."""
+    rng = np.random.default_rng(1)
+    base = rng.normal(size=(300, 1))
+    r1 = 0.3 * rng.normal(size=(300, 1))
+    r2 = r1 + 0.01 * rng.normal(size=(300, 1))
+    test = np.ones(300, bool)
+    w = np.ones(1)
+
+    def simulated(effect, dbic, r, ratio, kind):
+        c = _cand(effect, dbic, r)
+        c.kind = kind
+        c.heldout_error_reduction = 0.5
+        c.sim_check = {"pooled_ratio": ratio, "gate": "improve", "improved": True, "joints_rising": []}
+        return c
+
+    out = _arbitrate_neighbours([simulated("delay", -100.0, r1, 0.5, "actuator"),
+                                 simulated("lag", -99.0, r2, 0.3, "actuator")])
+    assert [c.effect for c in out] == ["delay", "lag"]
+    out = _order_equivalents(out, base, test, w)
+    assert out[0].effect == "delay" and out[0].equivalent == ["lag"]
+    # a transmission pair: the simulation still arbitrates and separates
+    out = _arbitrate_neighbours([simulated("elasticity", -100.0, r1, 0.5, "transmission"),
+                                 simulated("backlash", -99.0, r2, 0.3, "transmission")])
+    assert out[0].effect == "backlash" and "neighbour" in out[0].evidence
+    out = _order_equivalents(out, base, test, w)
+    assert out[0].equivalent == []

@@ -143,11 +143,9 @@ def _window(plant: Plant, u: np.ndarray, k0: int, w: int, warmup: int, b: Bundle
     h0 = max(0, k0 - warmup, *[a for a, _ in b.runs if a <= k0])  # the warm-up stays inside k0's run
     if plant.actuator_effects and h0 < k0:
         # run the actuator effects' state over the history, then start the physics at k0
-        states = [e.actuator_init(plant.ctx, e.values, u[h0]) for e in plant.actuator_effects]
+        states = plant.init_actuators(u[h0])
         for k in range(h0, k0):
-            a = u[k].copy()
-            for e, st in zip(plant.actuator_effects, states):
-                a = e.actuator_step(st, a, plant.ctx, e.values)
+            plant.actuate(states, u[k])
         rec = plant.run(w, torque=u[k0:k0 + w], q0=b.q[k0] + b.shift0[k0], qd0=b.qd[k0], actuator_states=states,
                         link_shift=ls)
     else:

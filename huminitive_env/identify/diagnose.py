@@ -561,13 +561,19 @@ load-dependent friction under a constant load is Coulomb, a rotor behind a stiff
 A user effect declares its own with a class attribute ``generalizes = ("coulomb", "my_param", 0.0)``."""
 
 
-NEIGHBOURS = ({"lag", "delay"}, {"elasticity", "backlash"})
-"""Effects with nearly the same inverse-dynamics signature that neither contains: a first-order lag and a delay
-agree at low frequency (a lag T looks like a delay T); a compliant transmission and one with a gap both put the link
-behind its motor-side encoder by a load-dependent angle. When both are accepted and the second removes at least as
-much held-out error or scores within :data:`NEIGHBOUR_BIC_TOL` of the first, the simulation-based held-out error
-(open-loop windows, which see the lag's attenuation and the gap's free play) decides."""
+NEIGHBOURS = ({"elasticity", "backlash"},)
+"""Effects with nearly the same inverse-dynamics signature that neither contains: a compliant transmission and one
+with a gap both put the link behind its motor-side encoder by a load-dependent angle. When both are accepted and the
+second removes at least as much held-out error or scores within :data:`NEIGHBOUR_BIC_TOL` of the first, the
+simulation-based held-out error (open-loop windows, which see the gap's free play) decides."""
 NEIGHBOUR_BIC_TOL = 0.1
+SIM_BLIND = ({"lag", "delay"},)
+"""Pairs the simulated held-out motion cannot arbitrate, so it neither ranks them nor makes them distinct: a
+first-order lag and a delay agree at low frequency (a lag T looks like a delay T). On 52 lag or delay cases of the
+generalization benchmark's tuning seeds 10-15 where both were accepted, the open-loop windows (started from
+filtered, quantised states) preferred the lag 47 times whatever the truth, and were right 26 times; even the true
+delay simulated worse than a lag (a 5 ms delay at 200 Hz: 0.445 of the starting model's error with the true value,
+0.345 with a 5 ms lag). They are ranked by delta BIC, and named as equivalent when their torque is."""
 
 
 def _arbitrate_neighbours(results: list[Candidate]) -> list[Candidate]:
@@ -673,10 +679,12 @@ def _sim_ratio(c: Candidate, gated_only: bool = False) -> float | None:
 
 SIM_DISTINCT_RATIO = 0.8
 """Two candidates with the same held-out torque are still told apart by the simulated held-out motion when one's
-pooled error ratio is below 0.8 of the other's (a lag attenuates fast commands, a delay does not)."""
+pooled error ratio is below 0.8 of the other's (not for the pairs of :data:`SIM_BLIND`)."""
 
 
 def _sim_distinct(a: Candidate, b: Candidate) -> bool:
+    if any({a.effect, b.effect} <= g for g in SIM_BLIND):
+        return False
     ra, rb = _sim_ratio(a, gated_only=True), _sim_ratio(b, gated_only=True)
     if ra is None or rb is None:
         return False

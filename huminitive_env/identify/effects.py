@@ -23,6 +23,12 @@ parameters are arrays over the effect's joints and shared ones are floats; and `
                                (``(n, n_joints)``); default ``-passive_torque``.
 ``actuator_init/actuator_step``  per-step transform of the commanded torque (lag, delay, limit)
 ``id_actuator(u, b, p)``       the same transform on the whole command history.
+``held_actuator(u, dt, ctx, p)``  the same transform, exact for a held command: row ``k`` of
+                               ``u`` is held for ``dt`` seconds, the result is each step's mean
+                               applied torque. The residual then evaluates the chain on a grid
+                               finer than the log (:data:`~huminitive_env.identify.residual.HOLD_SUBSTEPS`)
+                               and weights it as the central second difference does; without
+                               it (a user effect) the chain acts on the per-sample command.
 ``friction_bound(m, d, ctx, p)``  state-dependent dry friction in the simulation: the extra
                                ``dof_frictionloss`` [N m] on the model's joints (``(n_joints,)``),
                                evaluated before every physics step from the current ``MjData``
@@ -372,6 +378,13 @@ class Effect:
         return u
 
     def id_actuator(self, u: np.ndarray, b, p) -> np.ndarray:
+        if self.has_hook("held_actuator"):
+            return self.held_actuator(u, b.ctx.dt, b.ctx, p)
+        return u
+
+    def held_actuator(self, u: np.ndarray, dt: float, ctx, p) -> np.ndarray:  # pragma: no cover - default "none"
+        """Command history ``u`` ``(n, n_joints)``, each row held for ``dt`` [s] -> the mean applied torque over each
+        step [N m]: exact for a zero-order-hold command (the residual calls it on a sub-sample grid)."""
         return u
 
     def id_model_scale(self, b, p):  # pragma: no cover - default is "none"
@@ -846,11 +859,23 @@ class ActuatorLag(Effect):
     name = "lag"
     kind = "actuator"
     description = ("First-order lag between commanded and applied torque (current loop / motor electrical time "
-                   "constant): tau_applied = tau_cmd / (T s + 1), backward-Euler discretised at the sample rate.")
+                   "constant): T d(tau_applied)/dt + tau_applied = tau_cmd; the residual discretises it exactly for "
+                   "a held command, the simulation by backward Euler at its physics step.")
     signature = ("Residual ~ -T d(tau_cmd)/dt: leads the command, largest where the command changes fast; "
                  "attenuates fast command content (unlike a pure delay).")
     params = (Param("time_constant_s", "s", 0.0, 0.5, 0.005, "time constant T", truth=(0.008, 0.02)),)
     shareable = ("time_constant_s",)
+
+    @staticmethod
+    def _zoh(dt, T):
+        """Exact discretisation of the lag for an input held over ``dt``: ``phi = exp(-dt/T)`` advances the state
+        (``y' = phi y + (1 - phi) u``), and the mean output over the step is ``u + (y - u) c``,
+        ``c = (1 - phi) T / dt`` (T = 0: no lag, phi = c = 0)."""
+        T = np.maximum(np.asarray(T, float), 0.0)
+        r = dt / np.maximum(T, 1e-300)
+        phi = np.where(T > 0, np.exp(-np.minimum(r, 700.0)), 0.0)
+        c = np.where(T > 0, -np.expm1(-np.minimum(r, 700.0)) / r, 0.0)
+        return phi, c
 
     def _alpha(self, ctx, p):
         return ctx.dt / (p["time_constant_s"] + ctx.dt)
@@ -859,6 +884,8 @@ class ActuatorLag(Effect):
         return {"y": np.array(u0, dtype=float)[self.idx(ctx)].copy(), "a": self._alpha(ctx, p)}
 
     def actuator_step(self, state, u, ctx, p):
+        # per physics step (the simulation steps actuators at its physics step, far below T): backward Euler, as
+        # the compiled kernel of the environments does
         i = self.idx(ctx)
         y = state["y"]
         y += state["a"] * (u[i] - y)
@@ -866,15 +893,17 @@ class ActuatorLag(Effect):
         out[i] = y
         return out
 
-    def id_actuator(self, u, b, p):
+    def held_actuator(self, u, dt, ctx, p):
         from scipy.signal import lfilter
 
-        i = self.idx(b.ctx)
+        i = self.idx(ctx)
         out = u.copy()
-        for k, (col, a) in enumerate(zip(i, np.atleast_1d(self._alpha(b.ctx, p)))):
+        phis, cs = self._zoh(dt, np.broadcast_to(p["time_constant_s"], (len(i),)))
+        for col, phi, c in zip(i, phis, cs):
             x = u[:, col]
-            y, _ = lfilter([a], [1.0, -(1.0 - a)], x, zi=[(1.0 - a) * x[0]])
-            out[:, col] = y
+            # y[k] = state at the start of step k, primed at steady state (y[0] = x[0])
+            y, _ = lfilter([0.0, 1.0 - phi], [1.0, -phi], x, zi=[x[0]])
+            out[:, col] = x + (y - x) * c
         return out
 
 
@@ -908,9 +937,10 @@ class InputDelay(Effect):
         out[i] = ((1.0 - f) * a + f * c)[i]
         return out
 
-    def id_actuator(self, u, b, p):
-        i = self.idx(b.ctx)
-        s = p["delay_s"] / b.ctx.dt
+    def held_actuator(self, u, dt, ctx, p):
+        # linear interpolation between held steps is the exact step mean of the delayed held command
+        i = self.idx(ctx)
+        s = p["delay_s"] / dt
         m = int(math.floor(s))
         f = s - m
         n = len(u)
@@ -938,8 +968,8 @@ class TorqueSaturation(Effect):
         out[i] = np.clip(u[i], -p["limit_nm"], p["limit_nm"])
         return out
 
-    def id_actuator(self, u, b, p):
-        i = self.idx(b.ctx)
+    def held_actuator(self, u, dt, ctx, p):
+        i = self.idx(ctx)
         out = u.copy()
         out[:, i] = np.clip(u[:, i], -p["limit_nm"], p["limit_nm"])
         return out

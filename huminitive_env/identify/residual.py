@@ -88,6 +88,28 @@ def command_timing(meas: Measurement) -> str:
     return t
 
 
+HOLD_SUBSTEPS = 8
+"""Sub-steps per sample period on which :meth:`Bundle.actuated` runs an actuator chain for a held command."""
+
+
+def _held_chain(u: np.ndarray, chain, dt: float, ctx) -> np.ndarray:
+    """One run's held command ``(m, nj)`` through ``chain`` on the fine grid, then the second difference's weights:
+    sample k sees period k-1 rising and period k falling (triangle weights, half each; sample 0 sees period 0)."""
+    n_sub = HOLD_SUBSTEPS
+    m, nj = u.shape
+    x = np.repeat(u, n_sub, axis=0)
+    for e, p in chain:
+        x = e.held_actuator(x, dt / n_sub, ctx, p)
+    x = x.reshape(m, n_sub, nj)
+    rise = (np.arange(n_sub) + 0.5) / n_sub ** 2
+    up = np.einsum("i,kij->kj", rise, x)          # weight rising over a period (sum 1/2)
+    down = np.einsum("i,kij->kj", rise[::-1], x)  # falling
+    out = np.empty_like(u)
+    out[0] = up[0] + down[0]
+    out[1:] = up[:-1] + down[1:]
+    return out
+
+
 def align_measurement(model: Model, meas: Measurement) -> Measurement:
     """Check the measurement's joints against the model and reorder its columns to the model's joints."""
     ctx = model.ctx
@@ -145,6 +167,8 @@ class Bundle:
         self.decorrelation = w if differentiator == "savgol" else max(1, int(round(fs / (2 * self.cutoff_hz))))
         self.q_meas = meas.q
         u_cmd = np.ascontiguousarray(command_of(meas), dtype=float)
+        self.u_held = u_cmd
+        """The logged command as the drive held it, one row per sample period (before the hold weighting)."""
         self.command_timing = command_timing(meas)
         if self.command_timing == "hold":
             # a drive holds each logged command for the sample period while the physics runs on: the central second
@@ -165,11 +189,8 @@ class Bundle:
         self.u_smooth = self.smooth(self.u_raw)
         # base model actuator chain (for transmissions' transmitted torque)
         base = [(e, e.values) for e in model.effects]
-        u = self.u_raw
-        for e, p in base:
-            if e.has_hook("id_actuator"):
-                u = e.id_actuator(u, self, p)
-        self.u_applied = self.smooth(u)
+        u = self.actuated(base)
+        self.u_applied = self.smooth(self.u_raw if u is None else u)
         self._set_state(self.q_meas)
         shifters = [(e, p) for e, p in (shift_effects if shift_effects is not None else base)
                     if e.has_hook("id_shift") and getattr(e, "shift_dynamic", True)]
@@ -346,16 +367,31 @@ class Bundle:
             self._cache[key] = self._inverse(m2) - self.tau_rigid
         return self._cache[key]
 
+    # ------------------------------------------------------------------ actuators
+    def actuated(self, active: Sequence[tuple[Effect, dict]]) -> np.ndarray | None:
+        """The torque the actuator effects of ``active`` (model order) apply, as the central second difference at
+        each sample sees it, unfiltered ``(n, nj)`` [N m]; ``None`` when ``active`` has none.
+
+        With a held command (``command_timing`` "hold") and every effect of the chain exact for one
+        (``held_actuator``), the chain runs on a grid :data:`HOLD_SUBSTEPS` times finer than the log, and sample k
+        weights the two periods around it as the second difference does (a triangle: for a plain held command
+        this is ``(u[k-1] + u[k]) / 2``), so a lag or a delay of a fraction of a period keeps its true shape. Else
+        (per-step commands, or a user effect with only ``id_actuator``) the chain acts on :attr:`u_raw`."""
+        chain = [(e, p) for e, p in active if e.has_hook("id_actuator") or e.has_hook("held_actuator")]
+        if not chain:
+            return None
+        if self.command_timing == "hold" and all(e.has_hook("held_actuator") for e, _ in chain):
+            return self._per_run(lambda x: _held_chain(x, chain, self.dt, self.ctx), self.u_held)
+        u = self.u_raw
+        for e, p in chain:
+            u = e.id_actuator(u, self, p)
+        return u
+
     # ------------------------------------------------------------------ residual
     def residual(self, active: Sequence[tuple[Effect, dict]]) -> np.ndarray:
         """``S(A(u)) - tau_model`` for effects with parameter dicts ``active`` (model order), ``(n, nj)``."""
-        u = self.u_raw
-        any_act = False
-        for e, p in active:
-            if e.has_hook("id_actuator"):
-                u = e.id_actuator(u, self, p)
-                any_act = True
-        applied = self.smooth(u) if any_act else self.u_smooth
+        u = self.actuated(active)
+        applied = self.u_smooth if u is None else self.smooth(u)
         model = self.tau0.copy()
         shift = None
         static = None

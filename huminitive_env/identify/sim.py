@@ -9,7 +9,8 @@ joint friction exactly as :class:`huminitive_env.arm.ArmSim` does
    the sensor effects (and, for :func:`make_data`, noise and quantisation);
 2. input: the PID (same discretisation as :class:`huminitive_env.pid.PID`) on that
    measurement, or a given torque;
-3. actuator effects on the command (lag, delay, saturation), then the actuator limit;
+3. actuator effects on the command (lag, delay, saturation), then the actuator limit, every physics step
+   while the sample's command is held (:attr:`Plant.act_ctx`);
 4. explicit ``passive_torque`` of user effects into ``qfrc_applied``;
 5. ``substeps`` physics steps (friction bound refreshed before each: the paper's law plus
    the ``friction_bound`` hook of state-dependent effects).
@@ -168,9 +169,15 @@ class Plant:
         self.bound_effects = [e for e in eff if e.has_hook("friction_bound")]
         self._has_dry = bool(self.bound_effects) or any(f.breakaway_torque_nm > 0 for f in self.friction.params)
         self.actuator_effects = [e for e in eff if e.has_hook("actuator_step")]
+        self.act_ctx = ctx.with_dt(dt / substeps) if self.actuator_effects and substeps > 1 else ctx
+        """The context actuator effects step with: every physics step (a lag or delay of a fraction of a sample keeps
+        its shape within the held sample), so their ``ctx.dt`` is the physics step."""
         self.sensor_effects = [e for e in eff if e.has_hook("sense")]
         self.passive_effects = [e for e in eff if e.has_hook("passive_torque")]
         self.home_full = ctx.home_full
+        self._lo = m.actuator_ctrlrange[self.act, 0].copy()
+        self._hi = m.actuator_ctrlrange[self.act, 1].copy()
+        self._limited = m.actuator_ctrllimited[self.act].astype(bool)
 
     def reset(self, q_meas0: np.ndarray, qd0: np.ndarray | None = None, link_shift: np.ndarray | None = None) -> None:
         """Start from the measured positions ``q_meas0`` (sensor effects undone). ``link_shift``: how far the link
@@ -196,6 +203,17 @@ class Plant:
         """Joint torque that holds the model at rest at ``q_meas0`` (gravity, springs) [N m]."""
         self.reset(q_meas0)
         return (self.d.qfrc_bias[self.link_v] - self.d.qfrc_passive[self.link_v]).copy()
+
+    def init_actuators(self, u0: np.ndarray) -> list:
+        """The actuator effects' states, primed at the held command ``u0`` [N m]."""
+        return [e.actuator_init(self.act_ctx, e.values, u0) for e in self.actuator_effects]
+
+    def actuate(self, states: list, u: np.ndarray) -> np.ndarray:
+        """The applied torque in each physics step of one sample with the command ``u`` held, after the actuator
+        effects (advancing ``states``) and the actuator limits, ``(substeps or 1, nj)`` [N m]."""
+        n = self.substeps if self.act_ctx is not self.ctx else 1
+        a = np.array([actuated_by(self.actuator_effects, states, u.copy(), self.act_ctx) for _ in range(n)])
+        return np.where(self._limited, np.clip(a, self._lo, self._hi), a)
 
     def measure(self) -> np.ndarray:
         return self._sense(self.d.qpos[self.meas_q].copy())
@@ -229,13 +247,10 @@ class Plant:
         u0 = pid(q_ref[0], y) if pid is not None else np.asarray(torque[0], float)
         if pid is not None:  # undo the priming call's state change: re-prime
             pid.reset(q_ref[0], y, integral_nm=integral0) if prime else pid.reset()
-        states = actuator_states if actuator_states is not None else \
-            [e.actuator_init(self.ctx, e.values, u0) for e in self.actuator_effects]
+        states = actuator_states if actuator_states is not None else self.init_actuators(u0)
         passive = self.passive_effects
         ctrl_idx = self.act
-        lo = m.actuator_ctrlrange[ctrl_idx, 0]
-        hi = m.actuator_ctrlrange[ctrl_idx, 1]
-        limited = m.actuator_ctrllimited[ctrl_idx].astype(bool)
+        per_step = self.act_ctx is not self.ctx
         diverged = False
         u = np.empty(nj)
         for k in range(n):
@@ -247,8 +262,8 @@ class Plant:
                 pid(q_ref[k], y, out=u)
             else:
                 u[:] = torque[k]
-            a = actuated_by(self.actuator_effects, states, u.copy(), self.ctx)
-            a = np.where(limited, np.clip(a, lo, hi), a)
+            a_steps = self.actuate(states, u)
+            a = a_steps.mean(axis=0) if per_step else a_steps[0]
             rec_qm[k] = y
             rec_ql[k] = d.qpos[self.link_q]
             rec_qd[k] = d.qvel[self.link_v]
@@ -259,10 +274,13 @@ class Plant:
                 d.qfrc_applied[self.link_v] = 0.0
                 d.qfrc_applied[self.link_v] = passive_torque_of(passive, d.qpos[self.link_q],
                                                                 d.qvel[self.link_v], self.ctx)
-            if self._has_dry:
-                for _ in range(self.substeps):
-                    fr.update(d)
-                    add_friction_bounds(self.bound_effects, m, d, self.ctx, self.link_v)
+            if self._has_dry or per_step:
+                for s in range(self.substeps):
+                    if per_step:
+                        d.ctrl[ctrl_idx] = a_steps[s] / self.gear
+                    if self._has_dry:
+                        fr.update(d)
+                        add_friction_bounds(self.bound_effects, m, d, self.ctx, self.link_v)
                     mujoco.mj_step(m, d)
             else:
                 mujoco.mj_step(m, d, self.substeps)
