@@ -12,7 +12,7 @@ import pytest
 
 from huminitive_env.identify import Model
 from huminitive_env.identify.effects import get_effect
-from huminitive_env.identify.residual import HOLD_SUBSTEPS, _held_chain
+from huminitive_env.identify.residual import _held_chain, hold_substeps
 from huminitive_env.identify.sim import Plant
 
 DT = 0.01     # 100 Hz log: the case where the sub-sample shape matters
@@ -41,8 +41,13 @@ def step():
 
 
 def test_plain_hold_is_the_mean_of_the_two_periods(step):
-    """No effect: the weights reduce to (u[k-1] + u[k]) / 2 (the hold the residual always assumed)."""
-    sat = get_effect("saturation").on_model(Model().ctx)
+    """No effect: the weights reduce to (u[k-1] + u[k]) / 2 (the hold the residual always assumed); a memoryless torque
+    limit needs no sub-steps, a lag 8 at 100 Hz and none at 1 kHz."""
+    ctx = Model().ctx
+    lag = get_effect("lag").on_model(ctx)
+    assert [hold_substeps(dt, [(lag, lag.values)]) for dt in (0.01, 0.004, 0.002, 0.001)] == [8, 4, 2, 1]
+    sat = get_effect("saturation").on_model(ctx)
+    assert hold_substeps(0.01, [(sat, sat.values)]) == 1 and hold_substeps(0.01, [(sat, sat.values), (lag, {})]) == 8
     out = _held_chain(step, [(sat, {"limit_nm": np.full(len(sat.joints), 1e3)})], DT, Model().ctx)
     ref = np.concatenate([step[:1], 0.5 * (step[1:] + step[:-1])])
     np.testing.assert_allclose(out, ref, atol=1e-15)

@@ -26,7 +26,7 @@ parameters are arrays over the effect's joints and shared ones are floats; and `
 ``held_actuator(u, dt, ctx, p)``  the same transform, exact for a held command: row ``k`` of
                                ``u`` is held for ``dt`` seconds, the result is each step's mean
                                applied torque. The residual then evaluates the chain on a grid
-                               finer than the log (:data:`~huminitive_env.identify.residual.HOLD_SUBSTEPS`)
+                               finer than the log (:data:`~huminitive_env.identify.residual.HOLD_STEP_S`)
                                and weights it as the central second difference does; without
                                it (a user effect) the chain acts on the per-sample command.
 ``friction_bound(m, d, ctx, p)``  state-dependent dry friction in the simulation: the extra
@@ -961,6 +961,8 @@ class TorqueSaturation(Effect):
                  "commands (high load), sign of the command.")
     params = (Param("limit_nm", "N m", 0.01, 1000.0, 1000.0, "torque limit L", truth=(0.8, 0.9), scale="command",
                     null=math.inf),)
+    memoryless = True
+    """Its output depends on the present command only: a held command needs no finer grid (``held_actuator``)."""
 
     def actuator_step(self, state, u, ctx, p):
         i = self.idx(ctx)

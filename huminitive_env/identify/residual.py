@@ -88,14 +88,25 @@ def command_timing(meas: Measurement) -> str:
     return t
 
 
-HOLD_SUBSTEPS = 8
-"""Sub-steps per sample period on which :meth:`Bundle.actuated` runs an actuator chain for a held command."""
+HOLD_STEP_S = 1.25e-3
+"""The longest sub-step [s] on which :meth:`Bundle.actuated` runs a lag or delay of a held command: a sample period
+is split into ``ceil(dt / HOLD_STEP_S)`` sub-steps (8 at 100 Hz, 2 at 500 Hz, 1 at 1 kHz). A lag's response up to
+8 Hz is then within 0.05 % of the closed form at 100 Hz (tests/test_identify_actuator_timing.py). A chain of
+memoryless effects (a torque limit) needs none: clipping commutes with the hold."""
+
+
+def hold_substeps(dt: float, chain) -> int:
+    """Sub-steps per sample period ``dt`` [s] for the actuator ``chain`` (``(effect, params)`` pairs)."""
+    if all(getattr(type(e), "memoryless", False) for e, _ in chain):
+        return 1
+    return max(1, math.ceil(dt / HOLD_STEP_S - 1e-9))
 
 
 def _held_chain(u: np.ndarray, chain, dt: float, ctx) -> np.ndarray:
-    """One run's held command ``(m, nj)`` through ``chain`` on the fine grid, then the second difference's weights:
-    sample k sees period k-1 rising and period k falling (triangle weights, half each; sample 0 sees period 0)."""
-    n_sub = HOLD_SUBSTEPS
+    """One run's held command ``(m, nj)`` through ``chain`` on the fine grid (:func:`hold_substeps`), then the second
+    difference's weights: sample k sees period k-1 rising and period k falling (triangle weights, half each; sample 0
+    sees period 0)."""
+    n_sub = hold_substeps(dt, chain)
     m, nj = u.shape
     x = np.repeat(u, n_sub, axis=0)
     for e, p in chain:
@@ -373,7 +384,7 @@ class Bundle:
         each sample sees it, unfiltered ``(n, nj)`` [N m]; ``None`` when ``active`` has none.
 
         With a held command (``command_timing`` "hold") and every effect of the chain exact for one
-        (``held_actuator``), the chain runs on a grid :data:`HOLD_SUBSTEPS` times finer than the log, and sample k
+        (``held_actuator``), the chain runs on a grid finer than the log (:func:`hold_substeps`), and sample k
         weights the two periods around it as the second difference does (a triangle: for a plain held command
         this is ``(u[k-1] + u[k]) / 2``), so a lag or a delay of a fraction of a period keeps its true shape. Else
         (per-step commands, or a user effect with only ``id_actuator``) the chain acts on :attr:`u_raw`."""
