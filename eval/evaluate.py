@@ -39,7 +39,9 @@ Every (policy, object, condition) is one job (``huminitive_env.jobs``): serial w
 local processes with ``--workers N``, Ray tasks with ``--ray`` (a local Ray) or ``--ray-address
 ADDR`` (a cluster), the same numbers on every backend. Each finished job is written to
 ``--jobs-dir`` (default ``OUT/jobs``) at once; a rerun with the same folder evaluates only the jobs
-not found there (a changed model file, episode count or seed is a new job).
+not found there (a changed model file, episode count or seed is a new job). With processes or Ray the jobs start longest first (:func:`job_cost`: the learned policies'
+before the baseline's), which keeps a long job from running alone at the end; the output order is
+unchanged.
 """
 
 from __future__ import annotations
@@ -177,6 +179,23 @@ def run_job(job: dict) -> dict:
     res = [asdict(run_episode(env, policy, job["seed"] + i)) for i in range(job["episodes"])]
     env.close()
     return {**job, "results": res}
+
+
+LEARNED_EPISODE_COST = 1.2
+"""A learned policy's episode against a PID-baseline episode, in run time (the network's forward pass each
+step; measured 7.7-8.2 s against 6.2-7.2 s for 2-episode jobs of bench/bench_parallel.py's grid)."""
+POLICY_LOAD_COST = 1.0
+"""Loading a learned policy, in PID-baseline episodes (torch, Stable-Baselines3 and the model zip; each
+worker process pays the imports once, measured 3-13 s for the first job, on a quiet and a loaded machine)."""
+
+
+def job_cost(job: dict) -> float:
+    """A job's estimated run time in PID-baseline episodes (one is about 2-3 s here), for
+    :func:`huminitive_env.jobs.run_jobs`'s longest-first submission: the learned policies' jobs, the longer
+    ones, start first, so that no long job starts last and runs alone while the other workers idle."""
+    if job["policy"] is None:
+        return float(job["episodes"])
+    return job["episodes"] * LEARNED_EPISODE_COST + POLICY_LOAD_COST
 
 
 # ----------------------------------------------------------------------------- statistics
@@ -475,7 +494,7 @@ def main(argv: list[str] | None = None) -> dict:
         f"x {args.episodes} episodes = {n_eps} episodes on {backend.describe()}")
     t0 = time.time()
     done = run_jobs(run_job, jobs, backend=backend, out_dir=args.jobs_dir or args.out / "jobs", desc="evaluate",
-                    log=log)
+                    log=log, cost=job_cost)
     log(f"done in {time.time() - t0:.1f} s")
 
     results = {(d["condition"]["name"], d["label"], d["object"]): [EpisodeResult(**r) for r in d["results"]]

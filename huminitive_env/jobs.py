@@ -21,6 +21,10 @@ process, which are not part of the result); a rerun with the same folder skips e
 holds the same job dict and reruns the others, so a killed run loses only the jobs in flight. The
 folder caches by job parameters, not by code version: after changing the code use a new folder.
 
+With a ``cost`` estimate per job, the processes and Ray backends submit the jobs longest first
+(longest-processing-time-first scheduling): a long job started last would run alone at the end while
+the other workers idle. The results come back in the order of ``jobs`` whatever the submission order.
+
 Ray is optional (``pip install 'huminitive-env[ray]'``). On a cluster every node needs this package
 installed, and the folders on this machine's ``sys.path`` that are not installed packages (an
 ``eval/`` script's folder, a checkout) at the same path: Ray workers get them as ``PYTHONPATH``.
@@ -32,6 +36,7 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import math
 import os
 import re
 import socket
@@ -43,8 +48,8 @@ from typing import Any, Callable, Sequence
 
 from huminitive_env.atomic import write_text_atomic
 
-__all__ = ["Backend", "run_jobs", "job_key", "add_backend_arguments", "backend_from_args", "init_ray",
-           "ray_available", "RAY_INSTALL_HINT"]
+__all__ = ["Backend", "run_jobs", "job_key", "submission_order", "add_backend_arguments",
+           "backend_from_args", "init_ray", "ray_available", "RAY_INSTALL_HINT"]
 
 RAY_INSTALL_HINT = "pip install 'huminitive-env[ray]'"
 KINDS = ("serial", "processes", "ray")
@@ -93,6 +98,23 @@ def job_key(*parts: Any) -> str:
     """A file-name-safe key from parts (``"nominal", "pid_baseline", "egg"`` -> ``nominal__pid_baseline__egg``)."""
     clean = [re.sub(r"[^A-Za-z0-9._=+@-]+", "-", str(p)).strip("-") or "_" for p in parts]
     return "__".join(clean)
+
+
+def submission_order(jobs: Sequence[dict], cost: str | Callable[[dict], float] | None = None) -> list[int]:
+    """Indices of ``jobs`` in the order the parallel backends submit them: by decreasing ``cost`` (the job's
+    field holding an estimate, or a function of the job; any unit, e.g. seconds: only the order matters),
+    jobs of equal cost in their given order; without ``cost``, the given order. ``ValueError`` for a cost
+    that is not a finite number."""
+    if cost is None:
+        return list(range(len(jobs)))
+    costf = (lambda j: j[cost]) if isinstance(cost, str) else cost
+    costs = []
+    for j in jobs:
+        c = costf(j)
+        if isinstance(c, bool) or not isinstance(c, (int, float)) or not math.isfinite(c):
+            raise ValueError(f"job cost must be a finite number, got {c!r} for job {j.get('key', j)!r}")
+        costs.append(float(c))
+    return sorted(range(len(jobs)), key=lambda i: -costs[i])  # sorted is stable: ties keep the given order
 
 
 # ----------------------------------------------------------------------------- command-line options
@@ -190,12 +212,16 @@ class _Progress:
 def run_jobs(fn: Callable[[dict], Any], jobs: Sequence[dict], *, key: str | Callable[[dict], str] = "key",
              backend: Backend | None = None, out_dir: str | Path | None = None, progress: bool = True,
              desc: str = "jobs", on_result: Callable[[dict, Any], None] | None = None,
-             log: Callable[[str], None] | None = None) -> list:
+             log: Callable[[str], None] | None = None, cost: str | Callable[[dict], float] | None = None) -> list:
     """Run ``fn(job)`` for every job on ``backend``; the results in the order of ``jobs``.
 
     ``key``: the job's field holding its key, or a function of the job; keys must be unique and
     file-name safe (:func:`job_key` makes one). ``out_dir``: per-job result files (see the module
-    docstring); finished jobs found there are not run again. ``on_result(job, result)`` is called in
+    docstring); finished jobs found there are not run again. ``cost``: an estimate of each job's run
+    time (the job's field, or a function of the job; any unit): the processes and Ray backends submit the
+    jobs to run longest first (:func:`submission_order`), which shortens the tail where one long job runs
+    alone; serially the jobs run in the given order. A cost function is not part of the job, so it
+    changes neither the results nor the ``out_dir`` cache. ``on_result(job, result)`` is called in
     this process as each result arrives (found ones first), e.g. to print a line per job. An exception
     raised by a job stops the run (jobs already finished stay in ``out_dir``) and is raised here with
     the job's key in a note."""
@@ -210,6 +236,7 @@ def run_jobs(fn: Callable[[dict], Any], jobs: Sequence[dict], *, key: str | Call
     if len(set(keys)) != len(keys):
         dup = sorted({k for k in keys if keys.count(k) > 1})
         raise ValueError(f"job keys are not unique: {', '.join(dup[:5])}")
+    order = submission_order(norm, cost)  # checked on every backend, used by the parallel ones
     results: list = [None] * len(norm)
     have = [False] * len(norm)
     folder = Path(out_dir) if out_dir is not None else None
@@ -238,7 +265,7 @@ def run_jobs(fn: Callable[[dict], Any], jobs: Sequence[dict], *, key: str | Call
             for i in range(len(norm)):
                 if have[i]:
                     on_result(norm[i], results[i])
-    todo = [i for i in range(len(norm)) if not have[i]]
+    todo = [i for i in (order if backend.kind != "serial" else range(len(norm))) if not have[i]]
     bar = _Progress(len(norm), len(norm) - len(todo), desc, progress)
 
     def record(i: int, text: str, meta: dict) -> None:

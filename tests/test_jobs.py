@@ -9,16 +9,19 @@ The Ray tests are skipped when Ray is not installed (``pip install 'huminitive-e
 from __future__ import annotations
 
 import json
+import math
 import os
+import shutil
 import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from huminitive_env.jobs import Backend, job_key, run_jobs
+from huminitive_env.jobs import Backend, job_key, run_jobs, submission_order
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "eval"))
@@ -96,6 +99,24 @@ def test_grasp_sweep_on_ray_matches_serial(local_ray):
     assert run_sweep(*grid, backend=local_ray) == run_sweep(*grid)
 
 
+def started(job: dict) -> dict:
+    """A job that notes when it started [s, time.time()] and then takes ``job["sleep_s"]``."""
+    t = time.time()
+    time.sleep(job["sleep_s"])
+    return {"key": job["key"], "started": t}
+
+
+def test_ray_submits_longest_first_and_returns_in_given_order(local_ray):
+    jobs = [{"key": f"j{i}", "sleep_s": 0.4, "cost": i} for i in range(4)]  # j3 is the longest
+    seen = []
+    got = run_jobs(started, jobs, backend=local_ray, cost="cost", progress=False,
+                   on_result=lambda job, res: seen.append(job["key"]))
+    assert [r["key"] for r in got] == ["j0", "j1", "j2", "j3"]  # the caller's order
+    by_start = [r["key"] for r in sorted(got, key=lambda r: r["started"])]
+    assert set(by_start[:2]) == {"j3", "j2"} and set(by_start[2:]) == {"j1", "j0"}, by_start  # 2 CPUs
+    assert set(seen[:2]) == {"j3", "j2"}  # results arrive as they finish
+
+
 # ----------------------------------------------------------------------------- streaming and resume
 def counted(job: dict) -> dict:
     """A deterministic job that leaves one marker file per call (to count how often it ran)."""
@@ -128,6 +149,41 @@ def test_rerun_skips_finished_jobs_and_reruns_changed_ones(tmp_path, capsys):
     assert len(list(marks.iterdir())) == 6 and third[2]["seed"] == 99 and third[:2] == first[:2]
     assert "1 made with other parameters" in capsys.readouterr().err
     assert not [p for p in folder.iterdir() if p.name.startswith(".")]  # no temporary files left
+
+
+def _run_order(marks: Path) -> list[str]:
+    """The jobs' keys in the order they ran (``counted`` numbers its marker files)."""
+    return [name.split(".")[0] for name in sorted(os.listdir(marks), key=lambda n: int(n.rsplit(".", 1)[1]))]
+
+
+def test_parallel_backends_start_longest_first_serial_in_given_order(tmp_path):
+    """A cost estimate reorders the submission (longest first, ties in the given order) of the processes
+    backend, not the serial one; both return the results in the given order, equal to the serial ones."""
+    marks = tmp_path / "marks"
+    marks.mkdir()
+    jobs = _count_jobs(marks)
+    cost = {"case-0": 1.0, "case-1": 5.0, "case-2": 1.0, "case-3": 7.0, "case-4": 5.0}
+    serial = run_jobs(counted, jobs, cost=lambda j: cost[j["key"]], progress=False)
+    assert _run_order(marks) == [j["key"] for j in jobs]
+    shutil.rmtree(marks)
+    marks.mkdir()
+    # one worker process runs the jobs exactly in their submission order
+    got = run_jobs(counted, jobs, backend=Backend("processes", workers=1), cost=lambda j: cost[j["key"]],
+                   out_dir=tmp_path / "jobs", progress=False)
+    assert _run_order(marks) == ["case-3", "case-1", "case-4", "case-0", "case-2"]
+    assert got == serial and [r["seed"] for r in got] == [10, 11, 12, 13, 14]
+    assert submission_order(jobs, lambda j: cost[j["key"]]) == [3, 1, 4, 0, 2] and submission_order(jobs) == [
+        0, 1, 2, 3, 4]
+    assert submission_order([{"c": 2}, {"c": 3}], "c") == [1, 0]  # the job's own field
+
+
+def test_a_bad_cost_is_refused_before_any_job(tmp_path):
+    marks = tmp_path / "marks"
+    marks.mkdir()
+    for bad in (math.nan, "long", None, True):
+        with pytest.raises(ValueError, match="job cost must be a finite number"):
+            run_jobs(counted, _count_jobs(marks), cost=lambda j, bad=bad: bad, progress=False)
+    assert not list(marks.iterdir())
 
 
 _KILLED_RUN = """
