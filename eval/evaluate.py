@@ -39,7 +39,8 @@ Every (policy, object, condition) is one job (``huminitive_env.jobs``): serial w
 local processes with ``--workers N``, Ray tasks with ``--ray`` (a local Ray) or ``--ray-address
 ADDR`` (a cluster), the same numbers on every backend. Each finished job is written to
 ``--jobs-dir`` (default ``OUT/jobs``) at once; a rerun with the same folder evaluates only the jobs
-not found there (a changed model file, episode count or seed is a new job). With processes or Ray the jobs start longest first (:func:`job_cost`: the learned policies'
+not found there (a changed model file, VecNormalize statistics, config.yml, episode count or seed is a
+new job). With processes or Ray the jobs start longest first (:func:`job_cost`: the learned policies'
 before the baseline's), which keeps a long job from running alone at the end; the output order is
 unchanged.
 """
@@ -67,7 +68,8 @@ except ImportError:  # run from a checkout without installing
     os.environ["PYTHONPATH"] = os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")]))
 
 from huminitive_env.atomic import save_figure_atomic, write_text_atomic  # noqa: E402
-from huminitive_env.jobs import add_backend_arguments, backend_from_args, job_key, run_jobs  # noqa: E402
+from huminitive_env.jobs import add_backend_arguments, backend_from_args, file_digest, job_key, run_jobs  # noqa: E402
+from huminitive_env.rl.policy import policy_files  # noqa: E402
 from huminitive_env.evaluation import (  # noqa: E402
     ENV_ID,
     EpisodeResult,
@@ -126,18 +128,10 @@ def resolve_policy(arg: str, vecnormalize: str | None = None) -> dict:
         label = p.parent.name if p.stem in ("model", "best_model", "last_model") else p.stem
     if label == BASELINE or "@" in label:
         raise SystemExit(f"policy label {label!r} is reserved or contains '@'")
-    # the files' hashes make a retrained model a new job for the --jobs-dir cache
-    return {"label": label, "model": str(p), "vecnormalize": vecnormalize, "sha256": _sha256(p, vecnormalize)}
-
-
-def _sha256(*paths) -> str:
-    import hashlib
-
-    h = hashlib.sha256()
-    for path in paths:
-        if path is not None:
-            h.update(Path(path).read_bytes())
-    return h.hexdigest()
+    # the hash of every file the policy loads (model, statistics, config.yml) makes a retrained model a new job
+    # for the --jobs-dir cache
+    return {"label": label, "model": str(p), "vecnormalize": vecnormalize,
+            "sha256": file_digest(*policy_files(p, vecnormalize))}
 
 
 def shipped_policies() -> list[dict]:

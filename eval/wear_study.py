@@ -19,7 +19,9 @@ command line.
     python eval/wear_study.py --ray --workers 2 --jobs-dir runs/wear_jobs   # Ray tasks; a rerun skips finished ones
 
 Every (policy, checkpoint) is one job (``huminitive_env.jobs``): serial by default, ``--workers N``
-local processes, ``--ray`` / ``--ray-address ADDR`` Ray tasks, the same numbers on each.
+local processes, ``--ray`` / ``--ray-address ADDR`` Ray tasks, the same numbers on each. With
+``--jobs-dir`` a rerun skips the finished jobs; a learned policy's jobs carry the sha256 of its files
+(model zip, VecNormalize statistics, config.yml), so a policy retrained at the same path runs again.
 """
 
 from __future__ import annotations
@@ -42,8 +44,9 @@ except ImportError:  # run from a checkout without installing
 
 from huminitive_env.atomic import write_text_atomic  # noqa: E402
 from huminitive_env.evaluation import ENV_ID, run_episode, summarize  # noqa: E402
-from huminitive_env.jobs import add_backend_arguments, backend_from_args, job_key, run_jobs  # noqa: E402
+from huminitive_env.jobs import add_backend_arguments, backend_from_args, file_digest, job_key, run_jobs  # noqa: E402
 from huminitive_env.params import FrictionWear  # noqa: E402
+from huminitive_env.rl.policy import policy_files  # noqa: E402
 
 OBJECTS = ("egg", "tomato")
 DEFAULT_POLICY = ROOT / "policies" / "ppo_residual" / "model.zip"
@@ -155,9 +158,12 @@ def main(argv: list[str] | None = None) -> dict:
     t0 = time.time()
     entries = [("pid_baseline", None)] + ([(policy_path.parent.name, str(policy_path.resolve()))] if policy_path
                                           else [])
+    # a learned policy's job carries the hash of the files it loads: a model retrained at the same path is a new job
+    digest = {path: file_digest(*policy_files(path)) for _, path in entries if path is not None}
     jobs = [{"key": job_key(label, f"{h:g}h"), "label": label, "policy": path, "hours": h,
              "wear": dataclasses.asdict(wear), "friction_model": args.friction_model, "episodes": args.episodes,
-             "seed": args.seed} for label, path in entries for h in args.hours]
+             "seed": args.seed, **({"sha256": digest[path]} if path is not None else {})}
+            for label, path in entries for h in args.hours]
 
     def line(job, r):
         print(f"{job['label']:14s} {job['hours']:6g} h  factor {r['factor']:.3f}  success {r['successes']}/{r['n']}  "

@@ -30,16 +30,15 @@ __all__ = ["register", "diagnose_log", "fleet_table"]
 
 
 def _fingerprint(path: Path) -> str:
-    """sha256 of the log's files (CSV and sidecar, or every file of a folder): a changed log is a new job."""
+    """sha256 of the log's files, names included (CSV and sidecar, or every file of a folder): a changed log is
+    a new job."""
     from huminitive_env.identify.io import sidecar_path
+    from huminitive_env.jobs import file_digest
 
-    h = hashlib.sha256()
-    files = sorted(p for p in path.rglob("*") if p.is_file()) if path.is_dir() else [path, sidecar_path(path)]
-    for f in files:
-        if f.is_file():
-            h.update(f.name.encode())
-            h.update(f.read_bytes())
-    return h.hexdigest()
+    if path.is_dir():
+        return file_digest(path, names=True)
+    sidecar = sidecar_path(path)
+    return file_digest(path, sidecar if sidecar.is_file() else None, names=True)
 
 
 def diagnose_log(job: dict) -> dict:

@@ -19,7 +19,9 @@ multi-threaded BLAS sums in another order and changes results in the last bit. W
 ``out_dir/<key>.json`` (``{"key", "job", "result", "meta"}``; ``meta`` holds the wall time, host and
 process, which are not part of the result); a rerun with the same folder skips every job whose file
 holds the same job dict and reruns the others, so a killed run loses only the jobs in flight. The
-folder caches by job parameters, not by code version: after changing the code use a new folder.
+folder caches by job parameters, not by code version: after changing the code use a new folder. A job
+that depends on the contents of a file (a model, a log) carries the file's :func:`file_digest`, so
+that a changed file at the same path is a new job.
 
 With a ``cost`` estimate per job, the processes and Ray backends submit the jobs longest first
 (longest-processing-time-first scheduling): a long job started last would run alone at the end while
@@ -48,7 +50,7 @@ from typing import Any, Callable, Sequence
 
 from huminitive_env.atomic import write_text_atomic
 
-__all__ = ["Backend", "run_jobs", "job_key", "submission_order", "add_backend_arguments",
+__all__ = ["Backend", "run_jobs", "job_key", "file_digest", "submission_order", "add_backend_arguments",
            "backend_from_args", "init_ray", "ray_available", "RAY_INSTALL_HINT"]
 
 RAY_INSTALL_HINT = "pip install 'huminitive-env[ray]'"
@@ -98,6 +100,34 @@ def job_key(*parts: Any) -> str:
     """A file-name-safe key from parts (``"nominal", "pid_baseline", "egg"`` -> ``nominal__pid_baseline__egg``)."""
     clean = [re.sub(r"[^A-Za-z0-9._=+@-]+", "-", str(p)).strip("-") or "_" for p in parts]
     return "__".join(clean)
+
+
+def file_digest(*paths: str | Path | None, names: bool = False) -> str:
+    """sha256 (hex) of the contents of ``paths`` in the given order, for a job that depends on files: a
+    changed file at the same path is then a new job for the ``out_dir`` cache.
+
+    ``None`` entries are skipped (an optional file that is not there); a folder stands for every file
+    under it, in sorted path order. ``names``: also hash each file's name (not its folder) before its
+    bytes, so that renaming a file inside a folder changes the digest. A missing path raises
+    ``FileNotFoundError``."""
+    import hashlib
+
+    h = hashlib.sha256()
+    for path in paths:
+        if path is None:
+            continue
+        path = Path(path)
+        if path.is_dir():
+            files = sorted(p for p in path.rglob("*") if p.is_file())
+        elif path.is_file():
+            files = [path]
+        else:
+            raise FileNotFoundError(f"cannot digest {path}: no such file or folder")
+        for f in files:
+            if names:
+                h.update(f.name.encode())
+            h.update(f.read_bytes())
+    return h.hexdigest()
 
 
 def submission_order(jobs: Sequence[dict], cost: str | Callable[[dict], float] | None = None) -> list[int]:

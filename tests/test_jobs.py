@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from huminitive_env.jobs import Backend, job_key, run_jobs, submission_order
+from huminitive_env.jobs import Backend, file_digest, job_key, run_jobs, submission_order
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "eval"))
@@ -272,6 +272,51 @@ def test_wear_study_jobs_resume_and_processes_agree(tmp_path, capsys):
     assert "2 of 2 jobs already finished" in capsys.readouterr().err and again == serial
     procs = wear_study.main(base + ["--out", str(tmp_path / "c.md"), "--workers", "2"])
     assert procs == serial and serial["pid_baseline"][1]["factor"] == pytest.approx(5.0)  # 1 + 0.5/h x 8 h
+
+
+def test_file_digest(tmp_path):
+    a, b = tmp_path / "a.bin", tmp_path / "b.bin"
+    a.write_bytes(b"model v1")
+    b.write_bytes(b"stats")
+    d1 = file_digest(a, None, b)
+    assert d1 == file_digest(a, b) and len(d1) == 64 and d1 != file_digest(b, a)  # None skipped; order counts
+    a.write_bytes(b"model v2")
+    assert file_digest(a, b) != d1
+    folder = tmp_path / "f"
+    folder.mkdir()
+    (folder / "x.csv").write_bytes(b"1,2")
+    d2 = file_digest(folder, names=True)
+    (folder / "x.csv").rename(folder / "y.csv")
+    assert file_digest(folder, names=True) != d2 and file_digest(folder) == file_digest(folder / "y.csv")
+    with pytest.raises(FileNotFoundError, match="cannot digest"):
+        file_digest(tmp_path / "missing.zip")
+    import evaluate  # its jobs hash every file the policy loads, the statistics and config.yml found beside it too
+
+    shipped = REPO / "policies" / "ppo_residual"
+    assert evaluate.resolve_policy(str(shipped))["sha256"] == file_digest(
+        *(shipped / n for n in ("model.zip", "vecnormalize.pkl", "config.yml")))
+
+
+def test_wear_study_runs_a_policy_retrained_at_the_same_path_again(tmp_path, capsys):
+    """The learned policy's jobs carry the sha256 of its files: a rerun with the same files reuses them, a
+    different model (here the from-scratch policy copied over the residual one) at the same path runs again."""
+    import wear_study
+
+    pol = tmp_path / "policy"
+    shutil.copytree(REPO / "policies" / "ppo_residual", pol)
+    base = ["--policy", str(pol / "model.zip"), "--episodes", "1", "--hours", "0", "--jobs-dir",
+            str(tmp_path / "jobs")]
+    first = wear_study.main(base + ["--out", str(tmp_path / "a.md")])
+    again = wear_study.main(base + ["--out", str(tmp_path / "b.md")])
+    assert "2 of 2 jobs already finished" in capsys.readouterr().err and again == first
+    for name in ("model.zip", "vecnormalize.pkl", "config.yml"):  # retrained: new files, same paths
+        shutil.copy(REPO / "policies" / "ppo_scratch" / name, pol / name)
+    third = wear_study.main(base + ["--out", str(tmp_path / "c.md")])
+    assert "1 of 2 jobs already finished, reused; 1 made with other parameters" in capsys.readouterr().err
+    assert third["pid_baseline"] == first["pid_baseline"]
+    assert third["policy"] != first["policy"]  # the new model's episodes, not the cached ones
+    job = json.loads((tmp_path / "jobs" / "policy__0h.json").read_text())["job"]
+    assert job["sha256"] == file_digest(pol / "model.zip", pol / "vecnormalize.pkl", pol / "config.yml")
 
 
 def test_identify_study_rows_through_the_runner(tmp_path, capsys):

@@ -29,7 +29,8 @@ from huminitive_env.rl.physics import PhysicsRandomization
 from huminitive_env.rl.residual import ResidualBaselineWrapper, ResidualController
 from huminitive_env.rl.reward import CycleTimeReward
 
-__all__ = ["SB3Policy", "load_policy", "load_config", "find_vecnormalize", "find_config", "parse_wrappers"]
+__all__ = ["SB3Policy", "load_policy", "load_config", "find_vecnormalize", "find_config", "policy_files",
+           "parse_wrappers"]
 
 ACT_ONLY_WRAPPERS = (CycleTimeReward, PhysicsRandomization, BaselineStartReset)
 """Wrappers that change rewards, physics or where episodes start, but not how the policy maps
@@ -83,6 +84,23 @@ def find_config(model_path: str | Path) -> Path | None:
         if (folder / "config.yml").is_file():
             return folder / "config.yml"
     return None
+
+
+def policy_files(model_path: str | Path, vecnormalize_path: str | Path | None = None,
+                 config_path: str | Path | None = None) -> list[Path]:
+    """The files :func:`load_policy` reads for these arguments: the model zip, then the VecNormalize
+    statistics and the run's config.yml (given, else found beside the model; left out when there are
+    none). Their :func:`huminitive_env.jobs.file_digest` keys an evaluation job to the policy's contents."""
+    model_path, vn, conf = _policy_paths(model_path, vecnormalize_path, config_path)
+    return [model_path] + [p for p in (vn, conf) if p is not None]
+
+
+def _policy_paths(model_path, vecnormalize_path, config_path) -> tuple[Path, Path | None, Path | None]:
+    """(model, VecNormalize statistics or None, config.yml or None): the given ones, else those found beside."""
+    model_path = Path(model_path)
+    vn = Path(vecnormalize_path) if vecnormalize_path else find_vecnormalize(model_path)
+    conf = Path(config_path) if config_path else find_config(model_path)
+    return model_path, vn, conf
 
 
 def _resolve(name):
@@ -169,13 +187,11 @@ def load_policy(model_path: str | Path, vecnormalize_path: str | Path | None = N
                 config_path: str | Path | None = None, name: str | None = None,
                 device: str = "cpu") -> SB3Policy:
     """Load ``model_path`` (+ statistics and config found beside it unless given)."""
-    model_path = Path(model_path)
+    model_path, vecnormalize_path, config_path = _policy_paths(model_path, vecnormalize_path, config_path)
     if not model_path.is_file():
         raise FileNotFoundError(f"no model file {model_path}")
-    config_path = Path(config_path) if config_path else find_config(model_path)
     config: dict[str, Any] = load_config(config_path) if config_path else {"hyperparams": {}}
     hp = config.get("hyperparams", {})
-    vecnormalize_path = Path(vecnormalize_path) if vecnormalize_path else find_vecnormalize(model_path)
     obs_rms = None
     if vecnormalize_path is not None:
         with open(vecnormalize_path, "rb") as f:
