@@ -376,14 +376,25 @@ def _worker_pythonpath() -> str:
     return os.pathsep.join(out)
 
 
-def init_ray(backend: Backend) -> bool:
+def init_ray(backend: Backend, *, setup_hook: str | None = None, logging_level: int = logging.WARNING) -> bool:
     """Connect this process to ``backend``'s Ray (start a local one) unless it is connected already; True when
-    this call connected (then ``ray.shutdown()`` is the caller's). Workers get this process's import folders
-    (:func:`_worker_pythonpath`) and ``MUJOCO_GL`` through the runtime environment. A local Ray's workers run at
-    nice 0 like this process (Ray's default is 15; ``RAY_worker_niceness`` in the environment overrides)."""
+    this call connected (then ``ray.shutdown()`` is the caller's). The one place this package starts Ray: the
+    job runner, ``train/tune.py`` and ``train/train_rllib.py`` all come here.
+
+    Workers get this process's import folders (:func:`_worker_pythonpath`) and ``MUJOCO_GL`` through the
+    runtime environment. A local Ray's workers run at nice 0 relative to this process, like a serial run
+    (Ray's default is 15; ``RAY_worker_niceness`` in the environment overrides). ``setup_hook``: a
+    ``"module.function"`` every Ray worker process calls before its first task (Ray's
+    ``worker_process_setup_hook``; RLlib's env runners use it to register the Gymnasium ids); it needs a
+    Ray this call starts, so with a Ray already connected it raises ``RuntimeError``. ``logging_level``:
+    of the driver's ``ray`` logger (default WARNING; Ray's own default is INFO). No dashboard; worker
+    output is not forwarded to this terminal (``log_to_driver=False``), so ``--json`` stays clean."""
     import ray
 
     if ray.is_initialized():
+        if setup_hook is not None:
+            raise RuntimeError(f"Ray is already connected in this process: its workers cannot get the setup hook "
+                               f"{setup_hook!r} (call init_ray before anything else starts Ray)")
         return False
     os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
     if not backend.address:  # Ray starts its workers at nice 15: on a busy machine they would get a fraction of
@@ -392,8 +403,11 @@ def init_ray(backend: Backend) -> bool:
     env_vars = {"PYTHONPATH": pythonpath} if pythonpath else {}
     if os.environ.get("MUJOCO_GL"):
         env_vars["MUJOCO_GL"] = os.environ["MUJOCO_GL"]
-    kw: dict = dict(include_dashboard=False, log_to_driver=False, logging_level=logging.WARNING,
-                    runtime_env={"env_vars": env_vars} if env_vars else None)
+    runtime_env: dict = {"env_vars": env_vars} if env_vars else {}
+    if setup_hook is not None:
+        runtime_env["worker_process_setup_hook"] = setup_hook
+    kw: dict = dict(include_dashboard=False, log_to_driver=False, logging_level=logging_level,
+                    runtime_env=runtime_env or None)
     if backend.address:
         ray.init(address=backend.address, **kw)
     else:

@@ -248,6 +248,41 @@ def test_bad_input_is_refused(tmp_path):
     assert job_key("nominal", "my policy/v2", "egg") == "nominal__my-policy-v2__egg"
 
 
+_HOOKED_RAY = """
+import os, sys
+sys.path.insert(0, {hooks!r})  # the workers find the hook's module through the runner's PYTHONPATH
+from huminitive_env.jobs import Backend, init_ray, run_jobs
+
+def probe(job):
+    return {{"hook": os.environ.get("HOOK_RAN"), "nice": os.nice(0)}}
+
+assert init_ray(Backend("ray", workers=1), setup_hook="hook_mod.mark")
+try:
+    init_ray(Backend("ray", workers=1), setup_hook="hook_mod.mark")
+except RuntimeError as exc:
+    print("refused:", exc)
+print(run_jobs(probe, [{{"key": "a"}}], backend=Backend("ray", workers=1), progress=False)[0], os.nice(0))
+"""
+
+
+def test_init_ray_gives_workers_the_setup_hook_path_and_niceness(tmp_path):
+    """The one Ray start-up of the runner, tune.py and train_rllib.py: RLlib's setup hook runs in every worker
+    (found through the PYTHONPATH the runner passes), and the workers run at the driver's niceness."""
+    pytest.importorskip("ray")
+    hooks = tmp_path / "hooks"
+    hooks.mkdir()
+    (hooks / "hook_mod.py").write_text("import os\n\ndef mark():\n    os.environ['HOOK_RAN'] = 'yes'\n")
+    env = {k: v for k, v in os.environ.items() if k != "RAY_worker_niceness"}
+    env["PYTHONPATH"] = os.pathsep.join(filter(None, [str(REPO), os.environ.get("PYTHONPATH")]))
+    proc = subprocess.run([sys.executable, "-c", _HOOKED_RAY.format(hooks=str(hooks))], env=env,
+                          capture_output=True, text=True, timeout=180)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    lines = proc.stdout.strip().splitlines()
+    assert lines[0].startswith("refused: Ray is already connected")
+    result, driver_nice = lines[-1].rsplit(" ", 1)
+    assert json.loads(result.replace("'", '"')) == {"hook": "yes", "nice": int(driver_nice)}
+
+
 def test_ray_flag_without_ray_says_how_to_install(tmp_path):
     blocked = tmp_path / "blocked" / "ray"
     blocked.mkdir(parents=True)

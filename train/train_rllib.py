@@ -3,8 +3,10 @@
 The environment is given to RLlib by its Gymnasium id (``config.environment("Huminitive-PickPlace-v0")``):
 RLlib makes it with ``gym.make`` in every env runner, no wrapper or registration of RLlib's own. Env
 runner processes import ``huminitive_env`` (which registers the ids) before they make it, through Ray's
-``worker_process_setup_hook``. The run's RLlib checkpoint and a ``metrics.csv`` (one row per training
-iteration: env steps, mean episode return and length) go to ``--out``.
+``worker_process_setup_hook``, set by :func:`huminitive_env.jobs.init_ray`, which starts (or joins,
+``--ray-address``) Ray here as for the job runner: env runners at this process's niceness, with its
+import folders as ``PYTHONPATH`` and ``MUJOCO_GL``. The run's RLlib checkpoint and a ``metrics.csv``
+(one row per training iteration: env steps, mean episode return and length) go to ``--out``.
 
     python train/train_rllib.py --timesteps 4000 --env-runners 2 --out /tmp/rllib     # smoke run
     python train/train_rllib.py --timesteps 1000000 --env-runners 2 --ray-address auto --out runs/rllib
@@ -23,6 +25,7 @@ import argparse
 import csv
 import importlib.util
 import io
+import logging
 import math
 import os
 import sys
@@ -70,15 +73,16 @@ def main(argv=None) -> int:
     if importlib.util.find_spec("huminitive_env") is None:  # not installed: the checkout (without its C kernel)
         folders.insert(0, str(ROOT))
     sys.path[:0] = folders
-    os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
     os.environ.setdefault("MUJOCO_GL", "egl")
     import_envs()
-    pythonpath = os.pathsep.join(filter(None, folders + [os.environ.get("PYTHONPATH")]))
-    ray.init(address=args.ray_address or "local",
-             num_cpus=None if args.ray_address else (args.workers or args.env_runners + 1),
-             include_dashboard=False, log_to_driver=False,
-             runtime_env={"env_vars": {"PYTHONPATH": pythonpath, "MUJOCO_GL": os.environ["MUJOCO_GL"]},
-                          "worker_process_setup_hook": "train_rllib.import_envs"})
+    from huminitive_env.jobs import Backend, init_ray
+
+    try:
+        backend = Backend("ray", workers=args.workers or args.env_runners + 1, address=args.ray_address)
+    except ValueError as exc:
+        raise SystemExit(f"--workers / --ray-address: {exc}") from None
+    # the workers get sys.path's checkout folders (train/ for the hook) as PYTHONPATH, and MUJOCO_GL
+    init_ray(backend, setup_hook="train_rllib.import_envs", logging_level=logging.INFO)
     config = (
         PPOConfig()
         .environment(args.env, env_config={"object": args.object})

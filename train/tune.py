@@ -22,13 +22,16 @@ reward shaping takes the agent's gamma as a keyword (README), so a sweep over it
 The metric (``--metric``) is the evaluation's ``mean_reward`` by default (PPO from scratch does not yet
 succeed, so ``success_rate`` is 0 for every trial and cannot rank them). Needs ``pip install
 'huminitive-env[tune]'``. Each trial asks Tune for ``--cpus-per-trial`` CPUs (default 1: one
-DummyVecEnv process); on a cluster every node needs this checkout at the same path.
+DummyVecEnv process); on a cluster every node needs this checkout at the same path. Ray is started (or
+joined, ``--ray-address``) by :func:`huminitive_env.jobs.init_ray`, as for the job runner: the trials run at
+this process's niceness and get its import folders and ``MUJOCO_GL``.
 """
 
 from __future__ import annotations
 
 import argparse
 import csv
+import logging
 import math
 import os
 import signal
@@ -40,6 +43,13 @@ from pathlib import Path
 import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
+try:
+    import huminitive_env  # noqa: F401
+except ImportError:  # run from a checkout without installing
+    sys.path.insert(0, str(ROOT))
+
+from huminitive_env.jobs import Backend, init_ray  # noqa: E402
+
 TRAIN = ROOT / "train" / "train.py"
 DEFAULT_CONF = ROOT / "train" / "hyperparams" / "ppo.yml"
 METRICS = ("mean_reward", "success_rate")
@@ -153,11 +163,13 @@ def main(argv=None) -> int:
     except ImportError as exc:
         raise SystemExit(f"train/tune.py needs Ray Tune ({exc}): pip install 'huminitive-env[tune]'") from None
 
+    try:
+        backend = Backend("ray", workers=args.workers, address=args.ray_address)
+    except ValueError as exc:
+        raise SystemExit(f"--workers / --ray-address: {exc}") from None
     out = args.out.resolve()
     out.mkdir(parents=True, exist_ok=True)
-    os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
-    ray.init(address=args.ray_address or "local", num_cpus=None if args.ray_address else args.workers,
-             include_dashboard=False, log_to_driver=False)
+    init_ray(backend, logging_level=logging.INFO)  # Tune's own progress lines are INFO
     opts = {"out": str(out), "conf": str(args.hyperparams_file.resolve()), "env": args.env, "seed": args.seed,
             "timesteps": args.timesteps, "eval_freq": args.eval_freq, "eval_episodes": args.eval_episodes}
     scheduler = ASHAScheduler(time_attr="timesteps", max_t=args.timesteps, grace_period=args.grace or min(
