@@ -5,7 +5,13 @@ Two studies, each run serially and then as Ray tasks on a local Ray with ``--wor
 through the same job functions the commands use (``huminitive_env.jobs.run_jobs``):
 
 * ``evaluate``: ``eval/evaluate.py``'s grid (``run_job``): the PID baseline and the shipped residual policy
-  x egg, tomato x nominal, friction x0.7, friction x1.3, ``--episodes`` episodes per job;
+  x egg, tomato x the first ``--eval-conditions`` conditions of ``--robustness`` (default all 7: nominal,
+  friction, pads and both at x0.7 and x1.3: 28 jobs), ``--episodes`` episodes per job (default 2), submitted
+  longest first as ``eval/evaluate.py`` does (``evaluate.job_cost``: the residual policy's jobs first), and
+  once more on Ray in the given order for comparison (``evaluate_given_order``; ``--no-order-compare`` skips
+  it). Before, 12 jobs of 4 episodes in the given order: their lengths differ up to 2x (the residual
+  policy's first job in a process imports torch), and a long job started last ran alone at the end
+  (1.44-1.96x in three runs);
 * ``identify``: ``eval/identify_study.py``'s cases (``run_case``): every library effect hidden once plus
   the clean data (arm and grasp rig), ``--study-seeds`` seeds at noise x1 (default 3: 57 jobs; with one seed,
   19 jobs on 2 workers leave the last round with one job and about 3 % of the run idle on one core, and the
@@ -17,8 +23,9 @@ Ray path's per-job overhead: ``--tiny`` jobs that return at once, their wall tim
 serially (throughput cost), and the round trip of one job. Last, from the measured mean and longest job
 time of the identification study and that overhead, the study's estimated time on 10 and 100 nodes.
 
-    python bench/bench_parallel.py                        # ~8-12 min on 2 cores
-    python bench/bench_parallel.py --episodes 2 --study-seeds 1 --json bench.json
+    python bench/bench_parallel.py                        # ~10-15 min on 2 cores
+    python bench/bench_parallel.py --episodes 1 --study-seeds 1 --json bench.json
+    python bench/bench_parallel.py --eval-conditions 3 --episodes 4     # the 12-job slice measured before
 
 The machine is measured as it is: another process's load slows the Ray run more than the serial one (it
 needs both cores), so record the load with the numbers.
@@ -49,17 +56,19 @@ def _strip(x):
     return x
 
 
-def evaluate_jobs(episodes: int) -> tuple:
+def evaluate_jobs(episodes: int, n_conditions: int = 7) -> tuple:
+    """(job function, jobs, cost function) of the evaluation grid: baseline and residual policy x egg, tomato x the
+    first ``n_conditions`` robustness conditions (in evaluate.py's order) x ``episodes`` episodes per job."""
     import evaluate
 
     from huminitive_env.jobs import job_key
 
     entries = [("pid_baseline", None)] + [(s["label"], s) for s in evaluate.shipped_policies()
                                           if s["label"] == "ppo_residual"]
-    conds = evaluate.conditions(True, [0.7, 1.3])[:3]
+    conds = evaluate.conditions(True, [0.7, 1.3])[:n_conditions]
     jobs = [{"key": job_key(c["name"], label, obj), "label": label, "policy": spec, "object": obj, "condition": c,
              "seed": 1000, "episodes": episodes} for c in conds for label, spec in entries for obj in ("egg", "tomato")]
-    return evaluate.run_job, jobs
+    return evaluate.run_job, jobs, evaluate.job_cost
 
 
 def identify_jobs(seeds: int, duration: float) -> tuple:
@@ -71,19 +80,20 @@ def identify_jobs(seeds: int, duration: float) -> tuple:
     names = list(DEFAULT_CANDIDATES) + ["none", "none_grasp"]
     jobs = [{"key": job_key(n, "noise1.0", f"seed{100 + k}"), "effect": n, "noise": 1.0, "seed": 100 + k,
              "duration_s": duration} for k in range(seeds) for n in names]
-    return identify_study.run_case, jobs
+    return identify_study.run_case, jobs, None
 
 
 def tiny(job: dict) -> dict:
     return {"seed": job["seed"]}
 
 
-def _timed(fn, jobs, folder: Path, backend=None):
-    """``run_jobs`` on ``backend`` (None: serial) and its wall time [s]."""
+def _timed(fn, jobs, folder: Path, backend=None, cost=None):
+    """``run_jobs`` on ``backend`` (None: serial) with the ``cost`` estimate (None: the given order) and its wall
+    time [s]."""
     from huminitive_env.jobs import run_jobs
 
     t0 = time.perf_counter()
-    res = run_jobs(fn, jobs, backend=backend, out_dir=folder, progress=False)
+    res = run_jobs(fn, jobs, backend=backend, out_dir=folder, progress=False, cost=cost)
     return res, time.perf_counter() - t0
 
 
@@ -94,7 +104,11 @@ def _job_seconds(folder: Path) -> list[float]:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--workers", type=int, default=2, help="CPUs of the local Ray (default 2)")
-    ap.add_argument("--episodes", type=int, default=4, help="episodes per evaluation job (default 4)")
+    ap.add_argument("--episodes", type=int, default=2, help="episodes per evaluation job (default 2)")
+    ap.add_argument("--eval-conditions", type=int, default=7, choices=range(1, 8), metavar="N",
+                    help="robustness conditions of the evaluation grid, 1-7 (default 7: 28 jobs)")
+    ap.add_argument("--no-order-compare", action="store_true",
+                    help="skip the evaluation grid's extra Ray run in the given order (not longest first)")
     ap.add_argument("--study-seeds", type=int, default=3, help="seeds of the identification study (default 3)")
     ap.add_argument("--duration", type=float, default=8.0, help="identification log length [s] (default 8)")
     ap.add_argument("--tiny", type=int, default=200, help="jobs of the overhead measurement (default 200)")
@@ -121,27 +135,32 @@ def main(argv=None) -> int:
     out["ray_startup_s"] = startup
     print(f"local Ray start-up ({args.workers} CPUs): {startup:.1f} s", flush=True)
 
-    studies = {"evaluate": lambda: evaluate_jobs(args.episodes),
+    studies = {"evaluate": lambda: evaluate_jobs(args.episodes, args.eval_conditions),
                "identify": lambda: identify_jobs(args.study_seeds, args.duration)}
     for name in [s for s in args.only.split(",") if s]:
-        fn, jobs = studies[name]()
+        fn, jobs, cost = studies[name]()
         ser, t_ser = _timed(fn, jobs, tmp / f"{name}_serial")
         secs = _job_seconds(tmp / f"{name}_serial")
-        t1 = time.perf_counter()
-        init_ray(backend)
-        t_start = time.perf_counter() - t1
-        try:
-            par, t_ray = _timed(fn, jobs, tmp / f"{name}_ray", backend)
-        finally:
-            ray.shutdown()
-        same = _strip(par) == _strip(ser)
-        row = {"jobs": len(jobs), "serial_s": t_ser, "ray_s": t_ray, "ray_startup_s": t_start,
-               "speedup": t_ser / t_ray, "speedup_with_startup": t_ser / (t_ray + t_start),
-               "job_mean_s": sum(secs) / len(secs), "job_max_s": max(secs), "same_results": same}
-        out["studies"][name] = row
-        print(f"{name:9s} {len(jobs):4d} jobs: serial {t_ser:7.1f} s, Ray {t_ray:7.1f} s (+{t_start:.1f} s start-up) "
-              f"-> speed-up {row['speedup']:.2f}x ({row['speedup_with_startup']:.2f}x with start-up); job mean "
-              f"{row['job_mean_s']:.2f} s, longest {row['job_max_s']:.2f} s; results identical: {same}", flush=True)
+        runs = [(name, cost)] + ([(f"{name}_given_order", None)] if cost is not None and not args.no_order_compare
+                                 else [])
+        for label, order in runs:
+            t1 = time.perf_counter()
+            init_ray(backend)
+            t_start = time.perf_counter() - t1
+            try:
+                par, t_ray = _timed(fn, jobs, tmp / f"{label}_ray", backend, cost=order)
+            finally:
+                ray.shutdown()
+            same = _strip(par) == _strip(ser)
+            row = {"jobs": len(jobs), "serial_s": t_ser, "ray_s": t_ray, "ray_startup_s": t_start,
+                   "speedup": t_ser / t_ray, "speedup_with_startup": t_ser / (t_ray + t_start),
+                   "job_mean_s": sum(secs) / len(secs), "job_max_s": max(secs), "same_results": same,
+                   "order": "longest_first" if order is not None else "given"}
+            out["studies"][label] = row
+            print(f"{label:9s} {len(jobs):4d} jobs ({row['order'].replace('_', ' ')}): serial {t_ser:7.1f} s, Ray "
+                  f"{t_ray:7.1f} s (+{t_start:.1f} s start-up) -> speed-up {row['speedup']:.2f}x "
+                  f"({row['speedup_with_startup']:.2f}x with start-up); job mean {row['job_mean_s']:.2f} s, longest "
+                  f"{row['job_max_s']:.2f} s; results identical: {same}", flush=True)
 
     jobs = [{"key": f"t{i}", "seed": i} for i in range(args.tiny)]
     t1 = time.perf_counter()

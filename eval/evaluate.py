@@ -184,7 +184,7 @@ worker process pays the imports once, measured 3-13 s for the first job, on a qu
 
 
 def job_cost(job: dict) -> float:
-    """A job's estimated run time in PID-baseline episodes (one is about 2-3 s here), for
+    """A job's estimated run time in PID-baseline episodes (one is about 3 s on this machine), for
     :func:`huminitive_env.jobs.run_jobs`'s longest-first submission: the learned policies' jobs, the longer
     ones, start first, so that no long job starts last and runs alone while the other workers idle."""
     if job["policy"] is None:
