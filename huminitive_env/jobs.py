@@ -382,8 +382,8 @@ def init_ray(backend: Backend, *, setup_hook: str | None = None, logging_level: 
     job runner, ``train/tune.py`` and ``train/train_rllib.py`` all come here.
 
     Workers get this process's import folders (:func:`_worker_pythonpath`) and ``MUJOCO_GL`` through the
-    runtime environment. A local Ray's workers run at nice 0 relative to this process, like a serial run
-    (Ray's default is 15; ``RAY_worker_niceness`` in the environment overrides). ``setup_hook``: a
+    runtime environment. A local Ray's workers run at this process's niceness, like a serial run (Ray's
+    default adds 15; ``RAY_worker_niceness`` in the environment overrides). ``setup_hook``: a
     ``"module.function"`` every Ray worker process calls before its first task (Ray's
     ``worker_process_setup_hook``; RLlib's env runners use it to register the Gymnasium ids); it needs a
     Ray this call starts, so with a Ray already connected it raises ``RuntimeError``. ``logging_level``:
