@@ -39,7 +39,10 @@ Every (policy, object, condition) is one job (``huminitive_env.jobs``): serial w
 local processes with ``--workers N``, Ray tasks with ``--ray`` (a local Ray) or ``--ray-address
 ADDR`` (a cluster), the same numbers on every backend. Each finished job is written to
 ``--jobs-dir`` (default ``OUT/jobs``) at once; a rerun with the same folder evaluates only the jobs
-not found there (a changed model file, episode count or seed is a new job).
+not found there (a changed model file, VecNormalize statistics, config.yml, episode count or seed is a
+new job). With processes or Ray the jobs start longest first (:func:`job_cost`: the learned policies'
+before the baseline's), which keeps a long job from running alone at the end; the output order is
+unchanged.
 """
 
 from __future__ import annotations
@@ -65,7 +68,8 @@ except ImportError:  # run from a checkout without installing
     os.environ["PYTHONPATH"] = os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")]))
 
 from huminitive_env.atomic import save_figure_atomic, write_text_atomic  # noqa: E402
-from huminitive_env.jobs import add_backend_arguments, backend_from_args, job_key, run_jobs  # noqa: E402
+from huminitive_env.jobs import add_backend_arguments, backend_from_args, file_digest, job_key, run_jobs  # noqa: E402
+from huminitive_env.rl.policy import policy_files  # noqa: E402
 from huminitive_env.evaluation import (  # noqa: E402
     ENV_ID,
     EpisodeResult,
@@ -124,18 +128,10 @@ def resolve_policy(arg: str, vecnormalize: str | None = None) -> dict:
         label = p.parent.name if p.stem in ("model", "best_model", "last_model") else p.stem
     if label == BASELINE or "@" in label:
         raise SystemExit(f"policy label {label!r} is reserved or contains '@'")
-    # the files' hashes make a retrained model a new job for the --jobs-dir cache
-    return {"label": label, "model": str(p), "vecnormalize": vecnormalize, "sha256": _sha256(p, vecnormalize)}
-
-
-def _sha256(*paths) -> str:
-    import hashlib
-
-    h = hashlib.sha256()
-    for path in paths:
-        if path is not None:
-            h.update(Path(path).read_bytes())
-    return h.hexdigest()
+    # the hash of every file the policy loads (model, statistics, config.yml) makes a retrained model a new job
+    # for the --jobs-dir cache
+    return {"label": label, "model": str(p), "vecnormalize": vecnormalize,
+            "sha256": file_digest(*policy_files(p, vecnormalize))}
 
 
 def shipped_policies() -> list[dict]:
@@ -177,6 +173,23 @@ def run_job(job: dict) -> dict:
     res = [asdict(run_episode(env, policy, job["seed"] + i)) for i in range(job["episodes"])]
     env.close()
     return {**job, "results": res}
+
+
+LEARNED_EPISODE_COST = 1.2
+"""A learned policy's episode against a PID-baseline episode, in run time (the network's forward pass each
+step; measured 7.7-8.2 s against 6.2-7.2 s for 2-episode jobs of bench/bench_parallel.py's grid)."""
+POLICY_LOAD_COST = 1.0
+"""Loading a learned policy, in PID-baseline episodes (torch, Stable-Baselines3 and the model zip; each
+worker process pays the imports once, measured 3-13 s for the first job, on a quiet and a loaded machine)."""
+
+
+def job_cost(job: dict) -> float:
+    """A job's estimated run time in PID-baseline episodes (one is about 3 s on this machine), for
+    :func:`huminitive_env.jobs.run_jobs`'s longest-first submission: the learned policies' jobs, the longer
+    ones, start first, so that no long job starts last and runs alone while the other workers idle."""
+    if job["policy"] is None:
+        return float(job["episodes"])
+    return job["episodes"] * LEARNED_EPISODE_COST + POLICY_LOAD_COST
 
 
 # ----------------------------------------------------------------------------- statistics
@@ -475,7 +488,7 @@ def main(argv: list[str] | None = None) -> dict:
         f"x {args.episodes} episodes = {n_eps} episodes on {backend.describe()}")
     t0 = time.time()
     done = run_jobs(run_job, jobs, backend=backend, out_dir=args.jobs_dir or args.out / "jobs", desc="evaluate",
-                    log=log)
+                    log=log, cost=job_cost)
     log(f"done in {time.time() - t0:.1f} s")
 
     results = {(d["condition"]["name"], d["label"], d["object"]): [EpisodeResult(**r) for r in d["results"]]

@@ -19,7 +19,13 @@ multi-threaded BLAS sums in another order and changes results in the last bit. W
 ``out_dir/<key>.json`` (``{"key", "job", "result", "meta"}``; ``meta`` holds the wall time, host and
 process, which are not part of the result); a rerun with the same folder skips every job whose file
 holds the same job dict and reruns the others, so a killed run loses only the jobs in flight. The
-folder caches by job parameters, not by code version: after changing the code use a new folder.
+folder caches by job parameters, not by code version: after changing the code use a new folder. A job
+that depends on the contents of a file (a model, a log) carries the file's :func:`file_digest`, so
+that a changed file at the same path is a new job.
+
+With a ``cost`` estimate per job, the processes and Ray backends submit the jobs longest first
+(longest-processing-time-first scheduling): a long job started last would run alone at the end while
+the other workers idle. The results come back in the order of ``jobs`` whatever the submission order.
 
 Ray is optional (``pip install 'huminitive-env[ray]'``). On a cluster every node needs this package
 installed, and the folders on this machine's ``sys.path`` that are not installed packages (an
@@ -32,6 +38,7 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import math
 import os
 import re
 import socket
@@ -43,8 +50,8 @@ from typing import Any, Callable, Sequence
 
 from huminitive_env.atomic import write_text_atomic
 
-__all__ = ["Backend", "run_jobs", "job_key", "add_backend_arguments", "backend_from_args", "init_ray",
-           "ray_available", "RAY_INSTALL_HINT"]
+__all__ = ["Backend", "run_jobs", "job_key", "file_digest", "submission_order", "add_backend_arguments",
+           "backend_from_args", "init_ray", "ray_available", "RAY_INSTALL_HINT"]
 
 RAY_INSTALL_HINT = "pip install 'huminitive-env[ray]'"
 KINDS = ("serial", "processes", "ray")
@@ -93,6 +100,51 @@ def job_key(*parts: Any) -> str:
     """A file-name-safe key from parts (``"nominal", "pid_baseline", "egg"`` -> ``nominal__pid_baseline__egg``)."""
     clean = [re.sub(r"[^A-Za-z0-9._=+@-]+", "-", str(p)).strip("-") or "_" for p in parts]
     return "__".join(clean)
+
+
+def file_digest(*paths: str | Path | None, names: bool = False) -> str:
+    """sha256 (hex) of the contents of ``paths`` in the given order, for a job that depends on files: a
+    changed file at the same path is then a new job for the ``out_dir`` cache.
+
+    ``None`` entries are skipped (an optional file that is not there); a folder stands for every file
+    under it, in sorted path order. ``names``: also hash each file's name (not its folder) before its
+    bytes, so that renaming a file inside a folder changes the digest. A missing path raises
+    ``FileNotFoundError``."""
+    import hashlib
+
+    h = hashlib.sha256()
+    for path in paths:
+        if path is None:
+            continue
+        path = Path(path)
+        if path.is_dir():
+            files = sorted(p for p in path.rglob("*") if p.is_file())
+        elif path.is_file():
+            files = [path]
+        else:
+            raise FileNotFoundError(f"cannot digest {path}: no such file or folder")
+        for f in files:
+            if names:
+                h.update(f.name.encode())
+            h.update(f.read_bytes())
+    return h.hexdigest()
+
+
+def submission_order(jobs: Sequence[dict], cost: str | Callable[[dict], float] | None = None) -> list[int]:
+    """Indices of ``jobs`` in the order the parallel backends submit them: by decreasing ``cost`` (the job's
+    field holding an estimate, or a function of the job; any unit, e.g. seconds: only the order matters),
+    jobs of equal cost in their given order; without ``cost``, the given order. ``ValueError`` for a cost
+    that is not a finite number."""
+    if cost is None:
+        return list(range(len(jobs)))
+    costf = (lambda j: j[cost]) if isinstance(cost, str) else cost
+    costs = []
+    for j in jobs:
+        c = costf(j)
+        if isinstance(c, bool) or not isinstance(c, (int, float)) or not math.isfinite(c):
+            raise ValueError(f"job cost must be a finite number, got {c!r} for job {j.get('key', j)!r}")
+        costs.append(float(c))
+    return sorted(range(len(jobs)), key=lambda i: -costs[i])  # sorted is stable: ties keep the given order
 
 
 # ----------------------------------------------------------------------------- command-line options
@@ -190,12 +242,16 @@ class _Progress:
 def run_jobs(fn: Callable[[dict], Any], jobs: Sequence[dict], *, key: str | Callable[[dict], str] = "key",
              backend: Backend | None = None, out_dir: str | Path | None = None, progress: bool = True,
              desc: str = "jobs", on_result: Callable[[dict, Any], None] | None = None,
-             log: Callable[[str], None] | None = None) -> list:
+             log: Callable[[str], None] | None = None, cost: str | Callable[[dict], float] | None = None) -> list:
     """Run ``fn(job)`` for every job on ``backend``; the results in the order of ``jobs``.
 
     ``key``: the job's field holding its key, or a function of the job; keys must be unique and
     file-name safe (:func:`job_key` makes one). ``out_dir``: per-job result files (see the module
-    docstring); finished jobs found there are not run again. ``on_result(job, result)`` is called in
+    docstring); finished jobs found there are not run again. ``cost``: an estimate of each job's run
+    time (the job's field, or a function of the job; any unit): the processes and Ray backends submit the
+    jobs to run longest first (:func:`submission_order`), which shortens the tail where one long job runs
+    alone; serially the jobs run in the given order. A cost function is not part of the job, so it
+    changes neither the results nor the ``out_dir`` cache. ``on_result(job, result)`` is called in
     this process as each result arrives (found ones first), e.g. to print a line per job. An exception
     raised by a job stops the run (jobs already finished stay in ``out_dir``) and is raised here with
     the job's key in a note."""
@@ -210,6 +266,7 @@ def run_jobs(fn: Callable[[dict], Any], jobs: Sequence[dict], *, key: str | Call
     if len(set(keys)) != len(keys):
         dup = sorted({k for k in keys if keys.count(k) > 1})
         raise ValueError(f"job keys are not unique: {', '.join(dup[:5])}")
+    order = submission_order(norm, cost)  # checked on every backend, used by the parallel ones
     results: list = [None] * len(norm)
     have = [False] * len(norm)
     folder = Path(out_dir) if out_dir is not None else None
@@ -238,7 +295,7 @@ def run_jobs(fn: Callable[[dict], Any], jobs: Sequence[dict], *, key: str | Call
             for i in range(len(norm)):
                 if have[i]:
                     on_result(norm[i], results[i])
-    todo = [i for i in range(len(norm)) if not have[i]]
+    todo = [i for i in (order if backend.kind != "serial" else range(len(norm))) if not have[i]]
     bar = _Progress(len(norm), len(norm) - len(todo), desc, progress)
 
     def record(i: int, text: str, meta: dict) -> None:
@@ -319,14 +376,25 @@ def _worker_pythonpath() -> str:
     return os.pathsep.join(out)
 
 
-def init_ray(backend: Backend) -> bool:
+def init_ray(backend: Backend, *, setup_hook: str | None = None, logging_level: int = logging.WARNING) -> bool:
     """Connect this process to ``backend``'s Ray (start a local one) unless it is connected already; True when
-    this call connected (then ``ray.shutdown()`` is the caller's). Workers get this process's import folders
-    (:func:`_worker_pythonpath`) and ``MUJOCO_GL`` through the runtime environment. A local Ray's workers run at
-    nice 0 like this process (Ray's default is 15; ``RAY_worker_niceness`` in the environment overrides)."""
+    this call connected (then ``ray.shutdown()`` is the caller's). The one place this package starts Ray: the
+    job runner, ``train/tune.py`` and ``train/train_rllib.py`` all come here.
+
+    Workers get this process's import folders (:func:`_worker_pythonpath`) and ``MUJOCO_GL`` through the
+    runtime environment. A local Ray's workers run at this process's niceness, like a serial run (Ray's
+    default adds 15; ``RAY_worker_niceness`` in the environment overrides). ``setup_hook``: a
+    ``"module.function"`` every Ray worker process calls before its first task (Ray's
+    ``worker_process_setup_hook``; RLlib's env runners use it to register the Gymnasium ids); it needs a
+    Ray this call starts, so with a Ray already connected it raises ``RuntimeError``. ``logging_level``:
+    of the driver's ``ray`` logger (default WARNING; Ray's own default is INFO). No dashboard; worker
+    output is not forwarded to this terminal (``log_to_driver=False``), so ``--json`` stays clean."""
     import ray
 
     if ray.is_initialized():
+        if setup_hook is not None:
+            raise RuntimeError(f"Ray is already connected in this process: its workers cannot get the setup hook "
+                               f"{setup_hook!r} (call init_ray before anything else starts Ray)")
         return False
     os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
     if not backend.address:  # Ray starts its workers at nice 15: on a busy machine they would get a fraction of
@@ -335,8 +403,11 @@ def init_ray(backend: Backend) -> bool:
     env_vars = {"PYTHONPATH": pythonpath} if pythonpath else {}
     if os.environ.get("MUJOCO_GL"):
         env_vars["MUJOCO_GL"] = os.environ["MUJOCO_GL"]
-    kw: dict = dict(include_dashboard=False, log_to_driver=False, logging_level=logging.WARNING,
-                    runtime_env={"env_vars": env_vars} if env_vars else None)
+    runtime_env: dict = {"env_vars": env_vars} if env_vars else {}
+    if setup_hook is not None:
+        runtime_env["worker_process_setup_hook"] = setup_hook
+    kw: dict = dict(include_dashboard=False, log_to_driver=False, logging_level=logging_level,
+                    runtime_env=runtime_env or None)
     if backend.address:
         ray.init(address=backend.address, **kw)
     else:

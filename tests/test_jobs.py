@@ -9,16 +9,19 @@ The Ray tests are skipped when Ray is not installed (``pip install 'huminitive-e
 from __future__ import annotations
 
 import json
+import math
 import os
+import shutil
 import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from huminitive_env.jobs import Backend, job_key, run_jobs
+from huminitive_env.jobs import Backend, file_digest, job_key, run_jobs, submission_order
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "eval"))
@@ -96,6 +99,24 @@ def test_grasp_sweep_on_ray_matches_serial(local_ray):
     assert run_sweep(*grid, backend=local_ray) == run_sweep(*grid)
 
 
+def started(job: dict) -> dict:
+    """A job that notes when it started [s, time.time()] and then takes ``job["sleep_s"]``."""
+    t = time.time()
+    time.sleep(job["sleep_s"])
+    return {"key": job["key"], "started": t}
+
+
+def test_ray_submits_longest_first_and_returns_in_given_order(local_ray):
+    jobs = [{"key": f"j{i}", "sleep_s": 0.4, "cost": i} for i in range(4)]  # j3 is the longest
+    seen = []
+    got = run_jobs(started, jobs, backend=local_ray, cost="cost", progress=False,
+                   on_result=lambda job, res: seen.append(job["key"]))
+    assert [r["key"] for r in got] == ["j0", "j1", "j2", "j3"]  # the caller's order
+    by_start = [r["key"] for r in sorted(got, key=lambda r: r["started"])]
+    assert set(by_start[:2]) == {"j3", "j2"} and set(by_start[2:]) == {"j1", "j0"}, by_start  # 2 CPUs
+    assert set(seen[:2]) == {"j3", "j2"}  # results arrive as they finish
+
+
 # ----------------------------------------------------------------------------- streaming and resume
 def counted(job: dict) -> dict:
     """A deterministic job that leaves one marker file per call (to count how often it ran)."""
@@ -128,6 +149,41 @@ def test_rerun_skips_finished_jobs_and_reruns_changed_ones(tmp_path, capsys):
     assert len(list(marks.iterdir())) == 6 and third[2]["seed"] == 99 and third[:2] == first[:2]
     assert "1 made with other parameters" in capsys.readouterr().err
     assert not [p for p in folder.iterdir() if p.name.startswith(".")]  # no temporary files left
+
+
+def _run_order(marks: Path) -> list[str]:
+    """The jobs' keys in the order they ran (``counted`` numbers its marker files)."""
+    return [name.split(".")[0] for name in sorted(os.listdir(marks), key=lambda n: int(n.rsplit(".", 1)[1]))]
+
+
+def test_parallel_backends_start_longest_first_serial_in_given_order(tmp_path):
+    """A cost estimate reorders the submission (longest first, ties in the given order) of the processes
+    backend, not the serial one; both return the results in the given order, equal to the serial ones."""
+    marks = tmp_path / "marks"
+    marks.mkdir()
+    jobs = _count_jobs(marks)
+    cost = {"case-0": 1.0, "case-1": 5.0, "case-2": 1.0, "case-3": 7.0, "case-4": 5.0}
+    serial = run_jobs(counted, jobs, cost=lambda j: cost[j["key"]], progress=False)
+    assert _run_order(marks) == [j["key"] for j in jobs]
+    shutil.rmtree(marks)
+    marks.mkdir()
+    # one worker process runs the jobs exactly in their submission order
+    got = run_jobs(counted, jobs, backend=Backend("processes", workers=1), cost=lambda j: cost[j["key"]],
+                   out_dir=tmp_path / "jobs", progress=False)
+    assert _run_order(marks) == ["case-3", "case-1", "case-4", "case-0", "case-2"]
+    assert got == serial and [r["seed"] for r in got] == [10, 11, 12, 13, 14]
+    assert submission_order(jobs, lambda j: cost[j["key"]]) == [3, 1, 4, 0, 2] and submission_order(jobs) == [
+        0, 1, 2, 3, 4]
+    assert submission_order([{"c": 2}, {"c": 3}], "c") == [1, 0]  # the job's own field
+
+
+def test_a_bad_cost_is_refused_before_any_job(tmp_path):
+    marks = tmp_path / "marks"
+    marks.mkdir()
+    for bad in (math.nan, "long", None, True):
+        with pytest.raises(ValueError, match="job cost must be a finite number"):
+            run_jobs(counted, _count_jobs(marks), cost=lambda j, bad=bad: bad, progress=False)
+    assert not list(marks.iterdir())
 
 
 _KILLED_RUN = """
@@ -192,6 +248,41 @@ def test_bad_input_is_refused(tmp_path):
     assert job_key("nominal", "my policy/v2", "egg") == "nominal__my-policy-v2__egg"
 
 
+_HOOKED_RAY = """
+import os, sys
+sys.path.insert(0, {hooks!r})  # the workers find the hook's module through the runner's PYTHONPATH
+from huminitive_env.jobs import Backend, init_ray, run_jobs
+
+def probe(job):
+    return {{"hook": os.environ.get("HOOK_RAN"), "nice": os.nice(0)}}
+
+assert init_ray(Backend("ray", workers=1), setup_hook="hook_mod.mark")
+try:
+    init_ray(Backend("ray", workers=1), setup_hook="hook_mod.mark")
+except RuntimeError as exc:
+    print("refused:", exc)
+print(run_jobs(probe, [{{"key": "a"}}], backend=Backend("ray", workers=1), progress=False)[0], os.nice(0))
+"""
+
+
+def test_init_ray_gives_workers_the_setup_hook_path_and_niceness(tmp_path):
+    """The one Ray start-up of the runner, tune.py and train_rllib.py: RLlib's setup hook runs in every worker
+    (found through the PYTHONPATH the runner passes), and the workers run at the driver's niceness."""
+    pytest.importorskip("ray")
+    hooks = tmp_path / "hooks"
+    hooks.mkdir()
+    (hooks / "hook_mod.py").write_text("import os\n\ndef mark():\n    os.environ['HOOK_RAN'] = 'yes'\n")
+    env = {k: v for k, v in os.environ.items() if k != "RAY_worker_niceness"}
+    env["PYTHONPATH"] = os.pathsep.join(filter(None, [str(REPO), os.environ.get("PYTHONPATH")]))
+    proc = subprocess.run([sys.executable, "-c", _HOOKED_RAY.format(hooks=str(hooks))], env=env,
+                          capture_output=True, text=True, timeout=180)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    lines = proc.stdout.strip().splitlines()
+    assert lines[0].startswith("refused: Ray is already connected")
+    result, driver_nice = lines[-1].rsplit(" ", 1)
+    assert json.loads(result.replace("'", '"')) == {"hook": "yes", "nice": int(driver_nice)}
+
+
 def test_ray_flag_without_ray_says_how_to_install(tmp_path):
     blocked = tmp_path / "blocked" / "ray"
     blocked.mkdir(parents=True)
@@ -216,6 +307,51 @@ def test_wear_study_jobs_resume_and_processes_agree(tmp_path, capsys):
     assert "2 of 2 jobs already finished" in capsys.readouterr().err and again == serial
     procs = wear_study.main(base + ["--out", str(tmp_path / "c.md"), "--workers", "2"])
     assert procs == serial and serial["pid_baseline"][1]["factor"] == pytest.approx(5.0)  # 1 + 0.5/h x 8 h
+
+
+def test_file_digest(tmp_path):
+    a, b = tmp_path / "a.bin", tmp_path / "b.bin"
+    a.write_bytes(b"model v1")
+    b.write_bytes(b"stats")
+    d1 = file_digest(a, None, b)
+    assert d1 == file_digest(a, b) and len(d1) == 64 and d1 != file_digest(b, a)  # None skipped; order counts
+    a.write_bytes(b"model v2")
+    assert file_digest(a, b) != d1
+    folder = tmp_path / "f"
+    folder.mkdir()
+    (folder / "x.csv").write_bytes(b"1,2")
+    d2 = file_digest(folder, names=True)
+    (folder / "x.csv").rename(folder / "y.csv")
+    assert file_digest(folder, names=True) != d2 and file_digest(folder) == file_digest(folder / "y.csv")
+    with pytest.raises(FileNotFoundError, match="cannot digest"):
+        file_digest(tmp_path / "missing.zip")
+    import evaluate  # its jobs hash every file the policy loads, the statistics and config.yml found beside it too
+
+    shipped = REPO / "policies" / "ppo_residual"
+    assert evaluate.resolve_policy(str(shipped))["sha256"] == file_digest(
+        *(shipped / n for n in ("model.zip", "vecnormalize.pkl", "config.yml")))
+
+
+def test_wear_study_runs_a_policy_retrained_at_the_same_path_again(tmp_path, capsys):
+    """The learned policy's jobs carry the sha256 of its files: a rerun with the same files reuses them, a
+    different model (here the from-scratch policy copied over the residual one) at the same path runs again."""
+    import wear_study
+
+    pol = tmp_path / "policy"
+    shutil.copytree(REPO / "policies" / "ppo_residual", pol)
+    base = ["--policy", str(pol / "model.zip"), "--episodes", "1", "--hours", "0", "--jobs-dir",
+            str(tmp_path / "jobs")]
+    first = wear_study.main(base + ["--out", str(tmp_path / "a.md")])
+    again = wear_study.main(base + ["--out", str(tmp_path / "b.md")])
+    assert "2 of 2 jobs already finished" in capsys.readouterr().err and again == first
+    for name in ("model.zip", "vecnormalize.pkl", "config.yml"):  # retrained: new files, same paths
+        shutil.copy(REPO / "policies" / "ppo_scratch" / name, pol / name)
+    third = wear_study.main(base + ["--out", str(tmp_path / "c.md")])
+    assert "1 of 2 jobs already finished, reused; 1 made with other parameters" in capsys.readouterr().err
+    assert third["pid_baseline"] == first["pid_baseline"]
+    assert third["policy"] != first["policy"]  # the new model's episodes, not the cached ones
+    job = json.loads((tmp_path / "jobs" / "policy__0h.json").read_text())["job"]
+    assert job["sha256"] == file_digest(pol / "model.zip", pol / "vecnormalize.pkl", pol / "config.yml")
 
 
 def test_identify_study_rows_through_the_runner(tmp_path, capsys):
