@@ -199,6 +199,7 @@ def _diagnosis_fields(d) -> dict:
                 best_params=best.params if best else None, best_equivalent=list(best.equivalent) if best else [],
                 top3=[{"effect": x["effect"], "accepted": x["accepted"], "delta_bic": x.get("delta_bic"),
                        "heldout_error_reduction": x.get("heldout_error_reduction")} for x in dd["candidates"][:3]],
+                cross_validated=[x["effect"] for x in dd["candidates"] if x.get("cross_validated")],
                 structure_text=list(d.structure_text), message=d.message,
                 drift=dd.get("drift"), skipped=sorted((dd.get("skipped") or {}).keys()) if isinstance(
                     dd.get("skipped"), dict) else dd.get("skipped"))

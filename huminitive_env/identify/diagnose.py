@@ -34,6 +34,7 @@ held-out error.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass, field
 from typing import Sequence
@@ -48,7 +49,7 @@ from huminitive_env.identify.grasp_rig import contact_phases
 from huminitive_env.identify.io import Measurement
 from huminitive_env.identify.model import Model
 from huminitive_env.identify.residual import BLOCK_S, TRIM_S, Bundle, require_split
-from huminitive_env.identify.validation import SIM_CHECKED_KINDS, SIM_REFUTED_KINDS, SIM_WINDOW_S, \
+from huminitive_env.identify.validation import SIM_CHECKED_KINDS, SIM_REFUTED_KINDS, SIM_WINDOW_S, SimError, \
     direction_asymmetry, drift, noise_floors, null_in_interval, significant_rises, simulation_error, window_ratio
 
 __all__ = ["Candidate", "Diagnosis", "diagnose", "DEFAULT_CANDIDATES", "ACCEPT_BIC", "MIN_REDUCTION"]
@@ -108,6 +109,12 @@ class Candidate:
     delta_bic_data: float | None = None
     """The delta BIC's data term, without the ``k ln n`` parameter charge: the evidence the held-out torque gives."""
     residual: np.ndarray | None = field(default=None, repr=False)
+    cross_validated: dict | None = None
+    """Set when the held-out blocks could not test the candidate (its fitted torque is silent there,
+    :func:`_silent_on_heldout`) and it was scored by 3-fold cross-validation instead: ``{"heldout_activity_ratio",
+    "folds"}``."""
+    cv_folds: list = field(default_factory=list, repr=False)
+    """With :attr:`cross_validated`: ``(held-out mask, effect fitted without those samples)`` per fold."""
 
     def as_dict(self) -> dict:
         d = {"effect": self.effect, "action": self.action, "kind": self.kind, "joints": self.joints,
@@ -119,7 +126,7 @@ class Candidate:
              "unidentifiable": self.unidentifiable, "rejected_because": self.rejected_because,
              "null_in_interval": self.null_in_interval, "sim_check": self.sim_check,
              "per_run_reduction": self.per_run_reduction, "equivalent": self.equivalent,
-             "delta_bic_data": self.delta_bic_data}
+             "delta_bic_data": self.delta_bic_data, "cross_validated": self.cross_validated}
         if self.action == "retune":
             d["nominal_params"] = self.nominal_params
             d["off_parameters"] = self.off_parameters
@@ -296,6 +303,7 @@ def _diagnose(meas, model, *, candidates, extra_effects, retune, min_reduction, 
         except ValueError:  # an effect that does not apply to this model (e.g. a grasp effect on an arm)
             continue
         cand = _candidate(fit, "add", b, base_r, train, test, w, joints, min_reduction, t0)
+        cand_fit = fit
         # Joint selection: where the effect fitted on a joint makes that joint's held-out error worse
         # (it fits training-block artifacts there), refit it on the joints it helps and keep the
         # better of the two by held-out reduction.
@@ -306,7 +314,7 @@ def _diagnose(meas, model, *, candidates, extra_effects, retune, min_reduction, 
                                max_nfev=max_nfev, robust=robust)
             cand2 = _candidate(fit2, "add", b, base_r, train, test, w, joints, min_reduction, t0)
             if cand2.heldout_error_reduction > cand.heldout_error_reduction:
-                cand = cand2
+                cand, cand_fit = cand2, fit2
         # Shareable parameters (a lag's time constant: drives alike): one value on all the effect's joints, kept
         # when the evidence prefers it (its fewer parameters make it comparable with a shared delay)
         if cls.shareable and cand.fitted is not None and len(cand.fitted.joints) > 1:
@@ -315,7 +323,10 @@ def _diagnose(meas, model, *, candidates, extra_effects, retune, min_reduction, 
                                max_nfev=max_nfev, robust=robust, init="current")
             cand3 = _candidate(fit3, "add", b, base_r, train, test, w, joints, min_reduction, t0)
             if cand3.delta_bic < cand.delta_bic:
-                cand = cand3
+                cand, cand_fit = cand3, fit3
+        if not b.heldout_runs() and _silent_on_heldout(cand, base_r, train, test, w, min_reduction):
+            cand = _cross_validated(cand, cand_fit, b, model, base_r, train, test, w, joints, min_reduction, max_nfev,
+                                    robust, t0)
         results.append(cand)
     if retune:
         for e in model.effects:
@@ -474,19 +485,33 @@ def _simulation_checks(results: list[Candidate], model: Model, b: Bundle, test: 
                                       f"simulated ({exc})")
         return None
     _, floor_q = noise_floors(b, test)
+    fold_base: dict[bytes, SimError] = {}
+
+    def errors(c: Candidate) -> tuple[SimError, SimError]:
+        """(starting model, candidate) on the held-out windows: a cross-validated candidate's folds pooled, each fold's
+        windows simulated with the fit made without them."""
+        if not c.cv_folds:
+            return base, simulation_error(_candidate_model(model, c), b, test, window_s)
+        pairs = []
+        for mask, fitted in c.cv_folds:
+            key = np.packbits(mask).tobytes()
+            if key not in fold_base:
+                fold_base[key] = simulation_error(model, b, mask, window_s)
+            pairs.append((fold_base[key], simulation_error(_candidate_model(model, c, fitted), b, mask, window_s)))
+        return _pooled_windows([p[0] for p in pairs]), _pooled_windows([p[1] for p in pairs])
 
     def record(c: Candidate, gate: str) -> dict | None:
         try:
-            new = simulation_error(_candidate_model(model, c), b, test, window_s)
+            base_c, new = errors(c)
         except ValueError as exc:
             if gate == "improve":
                 c.accepted = False
                 c.rejected_because.append(f"its model cannot be simulated: {exc}")
             return None
-        ratio = window_ratio(base, new)
-        rises = ([b.ctx.joints[i] for i in significant_rises(base.per_window, new.per_window, floor_q)]
-                 if new.per_window is not None and base.per_window is not None else list(b.ctx.joints))
-        c.sim_check = {"window_s": window_s, "windows": new.windows, "without": base.as_dict()["rmse"],
+        ratio = window_ratio(base_c, new)
+        rises = ([b.ctx.joints[i] for i in significant_rises(base_c.per_window, new.per_window, floor_q)]
+                 if new.per_window is not None and base_c.per_window is not None else list(b.ctx.joints))
+        c.sim_check = {"window_s": window_s, "windows": new.windows, "without": base_c.as_dict()["rmse"],
                        "with": new.as_dict()["rmse"], "pooled_ratio": ratio if np.isfinite(ratio) else None,
                        "joints_rising": rises, "improved": bool(ratio < SIM_MIN_GAIN and not rises), "gate": gate}
         return c.sim_check
@@ -522,11 +547,25 @@ def _simulation_checks(results: list[Candidate], model: Model, b: Bundle, test: 
     return base
 
 
-def _candidate_model(model: Model, c: Candidate) -> Model:
-    """The starting model with the candidate's fitted effect added (or, for a retune, in place of the old one)."""
+def _candidate_model(model: Model, c: Candidate, fitted: Effect | None = None) -> Model:
+    """The starting model with the candidate's fitted effect (or ``fitted``) added (or, for a retune, in place of the
+    old one)."""
+    fitted = c.fitted if fitted is None else fitted
     if c.action == "add":
-        return model.with_effects(list(model.effects) + [c.fitted])
-    return model.with_effects([c.fitted if e.name == c.effect else e for e in model.effects])
+        return model.with_effects(list(model.effects) + [fitted])
+    return model.with_effects([fitted if e.name == c.effect else e for e in model.effects])
+
+
+def _pooled_windows(errs: Sequence[SimError]) -> SimError:
+    """One :class:`SimError` of the windows of several held-out sets (folds) together."""
+    used = [e for e in errs if e.windows]
+    if not used:
+        return errs[0]
+    if any(e.diverged or e.per_window is None for e in used):
+        return SimError(rmse=np.full(len(used[0].joints), np.inf), windows=sum(e.windows for e in used),
+                        joints=used[0].joints, diverged=True)
+    pw = np.concatenate([np.asarray(e.per_window, float) for e in used])
+    return SimError(rmse=np.sqrt(np.median(pw, axis=0)), windows=len(pw), joints=used[0].joints, per_window=pw)
 
 
 def _rank(results: list[Candidate], tol: float = PARSIMONY_TOL) -> list[Candidate]:
@@ -775,11 +814,15 @@ def _n_on_joints(c: Candidate, joints) -> int:
     return sum(1 for n in names if "[" not in n or n[n.index("[") + 1:-1] in joints)
 
 
-def _candidate(fit: FitResult, action, b, base_r, train, test, w, joints, min_reduction, t0) -> Candidate:
+def _candidate(fit: FitResult, action, b, base_r, train, test, w, joints, min_reduction, t0,
+               bic_scale: float = 1.0) -> Candidate:
+    """Score a fitted effect on the held-out samples ``test`` and apply the acceptance checks. ``bic_scale``
+    multiplies delta BIC (a cross-validated score over 3 folds is put on one fold's scale)."""
     e = fit.effects[0]
     k = len(fit.theta)
     red, per, dbic, tr_red, sig_joints, max_red, dbic_data = _score(b, base_r, fit.residual, train, test, w, k,
                                                                     joints, list(e.joints), min_reduction)
+    dbic, dbic_data = dbic * bic_scale, dbic_data * bic_scale
     accepted = bool(dbic < ACCEPT_BIC and max_red >= min_reduction)
     ints = fit.intervals()[e.name]
     all_null, null_notes = null_in_interval(e, ints, b.ctx, b.u_raw, sig_joints or None)
@@ -814,6 +857,60 @@ MIN_CONTRIBUTION = 0.002
 a thousandth of a newton metre (the simulators' integrators disagreeing) is not a missing effect. Measured on the
 generalization benchmark's tuning seeds 0-1: the clean-data false positives this floor removes explained 0.02 % and
 0.15 %; real lags of 6.9-10 ms on the double pendulum explain 0.3-0.44 % (a floor of 0.5 % refused them)."""
+
+
+SILENT_FRACTION = 0.1
+"""A candidate is *silent on the held-out blocks* when the torque its fit changes there (RMS, joints weighted) is below
+this fraction of what it changes on the training blocks: a torque limit reached only at peaks of the excitation that
+all fall in training blocks (a periodic excitation of about 3 s aliases with the every-third-second split). That split
+has no power to test it, so it is scored by 3-fold cross-validation instead (:func:`_cross_validated`)."""
+
+
+def _silent_on_heldout(c: Candidate, base_r, train, test, w, min_reduction) -> bool:
+    """The held-out blocks cannot test ``c``: it explains the training blocks (at least ``min_reduction`` of their
+    error) with a torque that is nearly zero on the held-out ones (:data:`SILENT_FRACTION`)."""
+    if c.residual is None or not c.train_error_reduction >= min_reduction:
+        return False
+    d = (base_r - c.residual) * w
+    act_train = float(np.sqrt(np.mean(d[train] ** 2)))
+    act_test = float(np.sqrt(np.mean(d[test] ** 2)))
+    return act_train > 0 and act_test < SILENT_FRACTION * act_train
+
+
+def _cross_validated(c: Candidate, fit: FitResult, b: Bundle, model: Model, base_r, train, test, w, joints,
+                     min_reduction, max_nfev, robust, t0, every: int = 3) -> Candidate:
+    """``c`` scored by ``every``-fold cross-validation over the 1 s blocks (:meth:`Bundle.fold`): the effect is refitted
+    from scratch without each other fold's blocks and predicts them; the folds' held-out residuals, pooled, are scored
+    like one held-out set, and delta BIC is put on one fold's scale (times the standard held-out samples / all held-out
+    samples). The simulation check then runs each fold's fit on its own held-out windows. Parameters, intervals and the
+    training reduction stay those of the standard split's fit."""
+    e0 = c.fitted
+    std_fold = every - 1
+    cv_r = np.array(fit.residual, copy=True)
+    folds = []
+    union = np.array(test, copy=True)
+    for k in range(every):
+        if k == std_fold:
+            folds.append((test, e0))
+            continue
+        tr_k, te_k = b.fold(k, every=every)
+        fresh = type(e0).on_model(b.ctx, list(e0.joints))
+        if e0.shared:
+            fresh = fresh.sharing(sorted(e0.shared))
+        fk = fit_effects(b, [fresh], model.effects, b.fit_rows(tr_k), w, order=list(model.effects) + [fresh],
+                         max_nfev=max_nfev, robust=robust)
+        cv_r[te_k] = fk.residual[te_k]
+        folds.append((te_k, fk.effects[0]))
+        union |= te_k
+    d = (base_r - fit.residual) * w
+    ratio = float(np.sqrt(np.mean(d[test] ** 2)) / max(np.sqrt(np.mean(d[train] ** 2)), 1e-300))
+    cv_fit = dataclasses.replace(fit, residual=cv_r)
+    out = _candidate(cv_fit, c.action, b, base_r, train, union, w, joints, min_reduction, t0,
+                     bic_scale=float(test.sum()) / max(float(union.sum()), 1.0))
+    out.train_error_reduction = c.train_error_reduction
+    out.cross_validated = {"heldout_activity_ratio": ratio, "folds": every}
+    out.cv_folds = folds
+    return out
 
 
 def _contribution(b: Bundle, base_r, new_r, test) -> dict:

@@ -483,10 +483,17 @@ class Bundle:
             ri = self.meas.run_index()
             test = np.isin(ri, held) & self.valid
             return self.valid & ~test, test
+        return self.fold(every - 1, block_s, every)
+
+    def fold(self, k: int, block_s: float = BLOCK_S, every: int = 3) -> tuple[np.ndarray, np.ndarray]:
+        """(train, test) of fold ``k`` of a single run's ``every``-fold block split: the ``block_s`` blocks whose
+        index is ``k`` modulo ``every`` held out. Fold ``every - 1`` is :meth:`split`'s; the folds together hold out
+        every valid sample once (cross-validation)."""
+        if not 0 <= k < every:
+            raise ValueError(f"fold {k} of {every}: k must be in 0..{every - 1}")
         blk = np.floor((self.t - self.t[0]) / block_s).astype(int)
-        test = (blk % every == every - 1) & self.valid
-        train = (~(blk % every == every - 1)) & self.valid
-        return train, test
+        test = (blk % every == k) & self.valid
+        return self.valid & ~test, test
 
     def heldout_runs(self, every: int = 3) -> list[int]:
         """Indices of the runs held out whole (empty for a single run): every ``every``-th run, at least one."""
