@@ -24,7 +24,7 @@ demo: $(STAMP)
 	MUJOCO_GL=egl $(BIN)/huminitive demo --out runs/demo
 
 test: $(STAMP)
-	cd tests && MUJOCO_GL=egl ../$(BIN)/python -m pytest -q -p no:cacheprovider .
+	cd tests && MUJOCO_GL=egl ../$(BIN)/python -m pytest -q -p no:cacheprovider -n 2 --dist loadgroup .
 
 bench: $(STAMP)
 	$(BIN)/python bench/bench_arm.py
