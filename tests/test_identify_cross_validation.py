@@ -69,3 +69,26 @@ def test_a_torque_limit_met_only_in_training_blocks_is_cross_validated_and_found
     d0 = diagnose(meas, model)
     assert d0.best is None or d0.best.effect != "saturation"
     assert all(c.cross_validated is None for c in d0.candidates)
+
+
+def test_the_torque_limit_is_judged_on_the_commands_the_drive_received(clipped_pendulum, monkeypatch):
+    """A limit counts as an effect when it clips at least 1 % of the commands (validation.SATURATION_ACTIVE_FRACTION).
+    The drive clips each held command; the residual's hold mean ``(u[k-1] + u[k]) / 2`` averages a noisy command's
+    peaks away (white noise: its 99 % level falls by 1 / sqrt(2)), so the check must see ``Bundle.u_held``."""
+    _, meas, model = clipped_pendulum
+    b = Bundle(model, meas)
+    assert np.array_equal(b.u_held, meas.tau) and not np.array_equal(b.u_raw, meas.tau)
+    noise = np.random.default_rng(0).normal(size=100_000)
+    held_mean = 0.5 * (noise[1:] + noise[:-1])
+    assert np.quantile(np.abs(held_mean), 0.99) == pytest.approx(np.quantile(np.abs(noise), 0.99) / np.sqrt(2), rel=0.03)
+    seen = []
+    real = diagnose_mod.null_in_interval
+
+    def spy(e, intervals, ctx, u=None, joints=None):
+        if e.name == "saturation":
+            seen.append(u)
+        return real(e, intervals, ctx, u, joints)
+
+    monkeypatch.setattr(diagnose_mod, "null_in_interval", spy)
+    diagnose(meas, model, candidates=["saturation"])
+    assert seen and all(np.array_equal(u, meas.tau) for u in seen)

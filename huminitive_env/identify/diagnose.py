@@ -825,7 +825,7 @@ def _candidate(fit: FitResult, action, b, base_r, train, test, w, joints, min_re
     dbic, dbic_data = dbic * bic_scale, dbic_data * bic_scale
     accepted = bool(dbic < ACCEPT_BIC and max_red >= min_reduction)
     ints = fit.intervals()[e.name]
-    all_null, null_notes = null_in_interval(e, ints, b.ctx, b.u_raw, sig_joints or None)
+    all_null, null_notes = null_in_interval(e, ints, b.ctx, b.u_held, sig_joints or None)  # the commands as received
     rejected = []
     if accepted and all_null:
         accepted = False
@@ -882,31 +882,45 @@ def _cross_validated(c: Candidate, fit: FitResult, b: Bundle, model: Model, base
     """``c`` scored by ``every``-fold cross-validation over the 1 s blocks (:meth:`Bundle.fold`): the effect is refitted
     from scratch without each other fold's blocks and predicts them; the folds' held-out residuals, pooled, are scored
     like one held-out set, and delta BIC is put on one fold's scale (times the standard held-out samples / all held-out
-    samples). The simulation check then runs each fold's fit on its own held-out windows. Parameters, intervals and the
-    training reduction stay those of the standard split's fit."""
-    e0 = c.fitted
-    std_fold = every - 1
-    cv_r = np.array(fit.residual, copy=True)
-    folds = []
-    union = np.array(test, copy=True)
-    for k in range(every):
-        if k == std_fold:
-            folds.append((test, e0))
-            continue
-        tr_k, te_k = b.fold(k, every=every)
-        fresh = type(e0).on_model(b.ctx, list(e0.joints))
-        if e0.shared:
-            fresh = fresh.sharing(sorted(e0.shared))
-        fk = fit_effects(b, [fresh], model.effects, b.fit_rows(tr_k), w, order=list(model.effects) + [fresh],
-                         max_nfev=max_nfev, robust=robust)
-        cv_r[te_k] = fk.residual[te_k]
-        folds.append((te_k, fk.effects[0]))
-        union |= te_k
+    samples). Where that makes a joint worse (a torque limit fitted without a fold's peaks clips them), the effect is
+    cross-validated again on the joints it helps, as the standard split's joint selection does, and the better of the
+    two by held-out reduction is kept. The simulation check then runs each fold's fit on its own held-out windows.
+    Parameters, intervals and the training reduction stay those of the standard split's fit."""
     d = (base_r - fit.residual) * w
     ratio = float(np.sqrt(np.mean(d[test] ** 2)) / max(np.sqrt(np.mean(d[train] ** 2)), 1e-300))
-    cv_fit = dataclasses.replace(fit, residual=cv_r)
-    out = _candidate(cv_fit, c.action, b, base_r, train, union, w, joints, min_reduction, t0,
-                     bic_scale=float(test.sum()) / max(float(union.sum()), 1.0))
+    cls = type(c.fitted)
+
+    def fresh(js):
+        e = cls.on_model(b.ctx, list(js))
+        return e.sharing(sorted(c.fitted.shared)) if c.fitted.shared else e
+
+    def scored(std_fit: FitResult) -> tuple[Candidate, list]:
+        cv_r = np.array(std_fit.residual, copy=True)
+        folds, union = [], np.zeros_like(test)
+        for k in range(every):
+            tr_k, te_k = b.fold(k, every=every)
+            if k == every - 1:
+                fk = std_fit
+            else:
+                e = fresh(std_fit.effects[0].joints)
+                fk = fit_effects(b, [e], model.effects, b.fit_rows(tr_k), w, order=list(model.effects) + [e],
+                                 max_nfev=max_nfev, robust=robust)
+                cv_r[te_k] = fk.residual[te_k]
+            folds.append((te_k, fk.effects[0]))
+            union |= te_k
+        out = _candidate(dataclasses.replace(std_fit, residual=cv_r), c.action, b, base_r, train, union, w, joints,
+                         min_reduction, t0, bic_scale=float(test.sum()) / max(float(union.sum()), 1.0))
+        return out, folds
+
+    out, folds = scored(fit)
+    helps = [j for j in c.fitted.joints if out.per_joint_reduction.get(j, 0.0) > 0.0]
+    if helps and len(helps) < len(c.fitted.joints) and any(p.per_joint for p in cls.params):
+        e = fresh(helps)
+        sub = fit_effects(b, [e], model.effects, b.fit_rows(train), w, order=list(model.effects) + [e],
+                          max_nfev=max_nfev, robust=robust)
+        out2, folds2 = scored(sub)
+        if out2.heldout_error_reduction > out.heldout_error_reduction:
+            out, folds = out2, folds2
     out.train_error_reduction = c.train_error_reduction
     out.cross_validated = {"heldout_activity_ratio": ratio, "folds": every}
     out.cv_folds = folds

@@ -984,7 +984,7 @@ class TorqueSaturation(Effect):
         i = list(self.idx(b.ctx))
         limits = []
         for k, col in enumerate(i):
-            peak = float(np.max(np.abs(b.u_raw[:, col])))
+            peak = float(np.max(np.abs(b.u_held[:, col])))  # the limit clips each command as the drive received it
             base = b.joint_residual(None, None, col)
             base_sse = float(np.sum(base * base))
 

@@ -62,7 +62,9 @@ def null_in_interval(e: Effect, intervals: dict, ctx, u: np.ndarray | None = Non
     no-effect value (``Param.null`` not None) has an interval that excludes it; an
     unidentifiable parameter (interval ``None``) counts as containing it. A saturation-like
     limit (``null = inf``) contains "no effect" when its interval reaches the level that all
-    but :data:`SATURATION_ACTIVE_FRACTION` of the joint's commands ``u`` stay below.
+    but :data:`SATURATION_ACTIVE_FRACTION` of the joint's commands ``u`` stay below (pass the commands as the drive
+    received them, ``Bundle.u_held``: the hold mean the residual uses averages adjacent commands and understates
+    their peaks).
     ``notes`` name the parameters that contain it.
     """
     js = set(joints) if joints else set(e.joints)
@@ -91,7 +93,11 @@ def null_in_interval(e: Effect, intervals: dict, ctx, u: np.ndarray | None = Non
                 continue
             lo, hi = ci
             contains = hi >= nv if math.isinf(null) else lo <= nv <= hi
-            if contains:
+            if contains and math.isinf(null):
+                notes.append(f"{label} interval [{lo:.4g}, {hi:.4g}] {p.unit} reaches {nv:.4g} {p.unit}, above "
+                             f"{100 * (1 - SATURATION_ACTIVE_FRACTION):g} % of the commands: it may clip fewer than "
+                             f"{100 * SATURATION_ACTIVE_FRACTION:g} % of them (no effect)")
+            elif contains:
                 notes.append(f"{label} interval [{lo:.4g}, {hi:.4g}] {p.unit} contains the no-effect value {nv:.4g}")
             else:
                 excluded += 1
