@@ -6,6 +6,7 @@ a Fourier excitation of period 3.15 s. Its peaks, where the clipping happens, dr
 over the 20 s log and never reach block 2 modulo 3, the one :meth:`Bundle.split` holds out.
 """
 
+import importlib
 import sys
 from pathlib import Path
 
@@ -13,10 +14,9 @@ import numpy as np
 import pytest
 
 from huminitive_env.identify import Measurement, Model, diagnose
-import importlib
+from huminitive_env.identify.residual import Bundle
 
 diagnose_mod = importlib.import_module("huminitive_env.identify.diagnose")  # the module (the package exports the function)
-from huminitive_env.identify.residual import Bundle
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "eval" / "generalization"))
@@ -47,7 +47,7 @@ def test_the_folds_hold_out_every_valid_sample_once(clipped_pendulum):
 
 def test_a_torque_limit_met_only_in_training_blocks_is_cross_validated_and_found(clipped_pendulum, monkeypatch):
     out, meas, model = clipped_pendulum
-    sim, case = out["sim"], out["case"]
+    sim = out["sim"]
     clipped = np.abs(sim["u"][:, 0] - sim["applied"][:, 0]) > 1e-9
     b = Bundle(model, meas)
     _, test = b.split()

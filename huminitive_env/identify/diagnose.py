@@ -35,6 +35,7 @@ held-out error.
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
 from dataclasses import dataclass, field
 from typing import Sequence
@@ -111,7 +112,7 @@ class Candidate:
     residual: np.ndarray | None = field(default=None, repr=False)
     cross_validated: dict | None = None
     """Set when the held-out blocks could not test the candidate (its fitted torque is silent there,
-    :func:`_silent_on_heldout`) and it was scored by 3-fold cross-validation instead: ``{"heldout_activity_ratio",
+    :func:`_heldout_activity`) and it was scored by 3-fold cross-validation instead: ``{"heldout_activity_ratio",
     "folds"}``."""
     cv_folds: list = field(default_factory=list, repr=False)
     """With :attr:`cross_validated`: ``(held-out mask, effect fitted without those samples)`` per fold."""
@@ -307,8 +308,8 @@ def _diagnose(meas, model, *, candidates, extra_effects, retune, min_reduction, 
         # Joint selection: where the effect fitted on a joint makes that joint's held-out error worse
         # (it fits training-block artifacts there), refit it on the joints it helps and keep the
         # better of the two by held-out reduction.
-        helps = [j for j in eff.joints if cand.per_joint_reduction.get(j, 0.0) > 0.0]
-        if helps and len(helps) < len(eff.joints) and any(p.per_joint for p in cls.params):
+        helps = _joints_it_helps(cand, eff)
+        if helps:
             sub = cls.on_model(b.ctx, helps)
             fit2 = fit_effects(b, [sub], model.effects, fit_rows, w, order=list(model.effects) + [sub],
                                max_nfev=max_nfev, robust=robust)
@@ -324,9 +325,10 @@ def _diagnose(meas, model, *, candidates, extra_effects, retune, min_reduction, 
             cand3 = _candidate(fit3, "add", b, base_r, train, test, w, joints, min_reduction, t0)
             if cand3.delta_bic < cand.delta_bic:
                 cand, cand_fit = cand3, fit3
-        if not b.heldout_runs() and _silent_on_heldout(cand, base_r, train, test, w, min_reduction):
-            cand = _cross_validated(cand, cand_fit, b, model, base_r, train, test, w, joints, min_reduction, max_nfev,
-                                    robust, t0)
+        activity = _heldout_activity(cand, base_r, train, test, w)
+        if not b.heldout_runs() and cand.train_error_reduction >= min_reduction and activity < SILENT_FRACTION:
+            cand = _cross_validated(cand, cand_fit, activity, b, model, base_r, train, test, w, joints, min_reduction,
+                                    max_nfev, robust, t0)
         results.append(cand)
     if retune:
         for e in model.effects:
@@ -860,34 +862,43 @@ generalization benchmark's tuning seeds 0-1: the clean-data false positives this
 
 
 SILENT_FRACTION = 0.1
-"""A candidate is *silent on the held-out blocks* when the torque its fit changes there (RMS, joints weighted) is below
-this fraction of what it changes on the training blocks: a torque limit reached only at peaks of the excitation that
+"""A candidate is *silent on the held-out blocks* when it explains at least ``min_reduction`` of the training blocks'
+error and the torque its fit changes on the held-out blocks (RMS, joints weighted) is below this fraction of what it
+changes on the training blocks (:func:`_heldout_activity`): a torque limit reached only at peaks of the excitation that
 all fall in training blocks (a periodic excitation of about 3 s aliases with the every-third-second split). That split
 has no power to test it, so it is scored by 3-fold cross-validation instead (:func:`_cross_validated`)."""
 
 
-def _silent_on_heldout(c: Candidate, base_r, train, test, w, min_reduction) -> bool:
-    """The held-out blocks cannot test ``c``: it explains the training blocks (at least ``min_reduction`` of their
-    error) with a torque that is nearly zero on the held-out ones (:data:`SILENT_FRACTION`)."""
-    if c.residual is None or not c.train_error_reduction >= min_reduction:
-        return False
+def _heldout_activity(c: Candidate, base_r, train, test, w) -> float:
+    """RMS of the torque change ``c``'s fit makes on the held-out blocks over that on the training blocks (joints
+    weighted); inf when it changes nothing on the training blocks. ``c`` explaining the training blocks with an activity
+    below :data:`SILENT_FRACTION` is *silent on the held-out blocks*: they cannot test it."""
+    if c.residual is None:
+        return math.inf
     d = (base_r - c.residual) * w
     act_train = float(np.sqrt(np.mean(d[train] ** 2)))
-    act_test = float(np.sqrt(np.mean(d[test] ** 2)))
-    return act_train > 0 and act_test < SILENT_FRACTION * act_train
+    return float(np.sqrt(np.mean(d[test] ** 2))) / act_train if act_train > 0 else math.inf
 
 
-def _cross_validated(c: Candidate, fit: FitResult, b: Bundle, model: Model, base_r, train, test, w, joints,
-                     min_reduction, max_nfev, robust, t0, every: int = 3) -> Candidate:
+def _joints_it_helps(c: Candidate, e: Effect) -> list[str] | None:
+    """The joints of ``e`` whose held-out error ``c`` (``e`` fitted) lowers, when they are only some of them and ``e``
+    has per-joint parameters to refit there (joint selection); else None."""
+    helps = [j for j in e.joints if c.per_joint_reduction.get(j, 0.0) > 0.0]
+    if helps and len(helps) < len(e.joints) and any(p.per_joint for p in type(e).params):
+        return helps
+    return None
+
+
+def _cross_validated(c: Candidate, fit: FitResult, activity: float, b: Bundle, model: Model, base_r, train, test, w,
+                     joints, min_reduction, max_nfev, robust, t0, every: int = 3) -> Candidate:
     """``c`` scored by ``every``-fold cross-validation over the 1 s blocks (:meth:`Bundle.fold`): the effect is refitted
     from scratch without each other fold's blocks and predicts them; the folds' held-out residuals, pooled, are scored
     like one held-out set, and delta BIC is put on one fold's scale (times the standard held-out samples / all held-out
     samples). Where that makes a joint worse (a torque limit fitted without a fold's peaks clips them), the effect is
     cross-validated again on the joints it helps, as the standard split's joint selection does, and the better of the
     two by held-out reduction is kept. The simulation check then runs each fold's fit on its own held-out windows.
-    Parameters, intervals and the training reduction stay those of the standard split's fit."""
-    d = (base_r - fit.residual) * w
-    ratio = float(np.sqrt(np.mean(d[test] ** 2)) / max(np.sqrt(np.mean(d[train] ** 2)), 1e-300))
+    Parameters, intervals and the training reduction stay those of the standard split's fit; ``activity`` is
+    :func:`_heldout_activity` of ``c``."""
     cls = type(c.fitted)
 
     def fresh(js):
@@ -913,8 +924,8 @@ def _cross_validated(c: Candidate, fit: FitResult, b: Bundle, model: Model, base
         return out, folds
 
     out, folds = scored(fit)
-    helps = [j for j in c.fitted.joints if out.per_joint_reduction.get(j, 0.0) > 0.0]
-    if helps and len(helps) < len(c.fitted.joints) and any(p.per_joint for p in cls.params):
+    helps = _joints_it_helps(out, c.fitted)
+    if helps:
         e = fresh(helps)
         sub = fit_effects(b, [e], model.effects, b.fit_rows(train), w, order=list(model.effects) + [e],
                           max_nfev=max_nfev, robust=robust)
@@ -922,7 +933,7 @@ def _cross_validated(c: Candidate, fit: FitResult, b: Bundle, model: Model, base
         if out2.heldout_error_reduction > out.heldout_error_reduction:
             out, folds = out2, folds2
     out.train_error_reduction = c.train_error_reduction
-    out.cross_validated = {"heldout_activity_ratio": ratio, "folds": every}
+    out.cross_validated = {"heldout_activity_ratio": activity, "folds": every}
     out.cv_folds = folds
     return out
 
